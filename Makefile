@@ -1,0 +1,35 @@
+# Every target bootstraps .venv from the pinned requirements when it is missing.
+PYTHON ?= python3
+VENV   ?= .venv
+PY     := $(VENV)/bin/python
+STAMP  := $(VENV)/.swimmer_sim-installed
+ARGS   ?=
+
+.PHONY: run test bench lint figures venv clean
+
+venv: $(STAMP)
+
+$(STAMP): requirements.txt setup.py setup.cfg package.xml
+	test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --disable-pip-version-check -r requirements.txt
+	$(PY) -m pip install --quiet --disable-pip-version-check --no-deps --no-build-isolation -e .
+	touch $@
+
+run: $(STAMP)
+	$(PY) -m swimmer_sim.demo $(ARGS)
+
+test: $(STAMP)
+	$(PY) -m ruff check swimmer_sim test bench setup.py
+	$(PY) -m pytest $(ARGS)
+
+bench: $(STAMP)
+	$(PY) bench/run_all.py $(ARGS)
+
+lint: $(STAMP)
+	$(PY) -m ruff check swimmer_sim test bench setup.py
+
+figures: $(STAMP)
+	$(PY) -m swimmer_sim.cli figures --out docs/figures
+
+clean:
+	rm -rf $(VENV) build install log *.egg-info

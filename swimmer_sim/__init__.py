@@ -1,0 +1,3 @@
+"""swimmer_sim: a reciprocal inchworm microswimmer in non-Newtonian fluids, for ROS 2 Jazzy."""
+
+__version__ = "0.1.0"

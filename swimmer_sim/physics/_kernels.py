@@ -1,0 +1,370 @@
+"""Compiled scalar kernels: drag, gait, stage solves, the SDIRK stepper and periodic shooting.
+
+These are numba-compiled, one swimmer at a time, and looped over a batch; the public,
+documented API around them is in :mod:`~swimmer_sim.physics.integrator` and
+:mod:`~swimmer_sim.physics.steady`. The drag and gait formulas are the same equations as the
+numpy classes of :mod:`drag` and :mod:`gait`, which serve as the reference they are tested
+against.
+
+Method: the L-stable, stiffly accurate SDIRK of order 4 of Hairer and Wanner (Solving ODEs II,
+Table IV.6.5, gamma = 1/4) with its embedded order-3 solution. The COM equation
+M v' = F(t, v) has F decreasing in v, so each stage ``w = c + h gamma F(t_i, w) / M`` is one
+increasing scalar equation whose root lies between the explicit part and the zero-Re velocity,
+itself between the body "anchor" velocities -(m2/M) r' and (m1/M) r'. The bracketed Newton
+solve converges there even where a power law with beta < 1 has its infinite-slope kink.
+Where the effective Reynolds number is below 1 the unknown is the departure from the zero-Re
+velocity (the slow manifold), whose quasi-static part is O(Re): the stiff error terms of the
+SDIRK (stage order 1) then shrink with the mass instead of forcing ever smaller steps.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+LINEAR, POWER, CARREAU = 0, 1, 2
+MODE_GAIT, MODE_HOLD = 0, 1
+
+_GAMMA = 0.25
+_A = np.array([
+    [1 / 4, 0, 0, 0, 0],
+    [1 / 2, 1 / 4, 0, 0, 0],
+    [17 / 50, -1 / 25, 1 / 4, 0, 0],
+    [371 / 1360, -137 / 2720, 15 / 544, 1 / 4, 0],
+    [25 / 24, -49 / 48, 125 / 16, -85 / 12, 1 / 4],
+])
+_C = np.array([1 / 4, 3 / 4, 11 / 20, 1 / 2, 1.0])
+_B = _A[-1].copy()
+_E = _B - np.array([59 / 48, -17 / 96, 225 / 32, -85 / 12, 0.0])
+_EPS = 2.220446049250313e-16
+
+
+@njit(cache=True)
+def eta_slope(kind, dp, v):
+    """eta(v) and d eta/dv for drag ``kind`` with parameters ``dp`` (see drag.py)."""
+    if kind == LINEAR:
+        return v, 1.0
+    if kind == POWER:
+        beta = dp[0]
+        speed = abs(v)
+        if speed == 0.0:
+            if beta < 1.0:
+                return 0.0, math.inf
+            return 0.0, 1.0 if beta == 1.0 else 0.0
+        powered = speed**beta
+        return math.copysign(powered, v), beta * powered / speed
+    eta0, eta_inf, lam, a, n = dp[0], dp[1], dp[2], dp[3], dp[4]
+    u_pow = (lam * abs(v)) ** a
+    base = 1.0 + u_pow
+    thinning = base ** ((n - 1.0) / a)
+    delta = eta0 - eta_inf
+    return v * (eta_inf + delta * thinning), eta_inf + delta * thinning / base * (1.0 + n * u_pow)
+
+
+@njit(cache=True)
+def force_slope(kind, dp, mu1, mu2, l1, l2, v, rdot):
+    """Drag force F (N) on the swimmer and dF/dv, eq. dynamics_com."""
+    e1, s1 = eta_slope(kind, dp, v + l1 * rdot)
+    e2, s2 = eta_slope(kind, dp, v - l2 * rdot)
+    return -mu1 * e1 - mu2 * e2, -mu1 * s1 - mu2 * s2
+
+
+@njit(cache=True)
+def gait_shape(phase, period, amplitude, ratio):
+    """r, r', r'' of the quintic-Hermite reciprocal gait at cycle phase in [0, 1]."""
+    t = phase * period
+    t_e = period / (1.0 + ratio)
+    if t <= t_e:
+        duration, sign, u = t_e, 1.0, t / t_e
+    else:
+        t_c = period - t_e
+        duration, sign, u = t_c, -1.0, (t - t_e) / t_c
+    u = min(max(u, 0.0), 1.0)
+    s = u * u * u * (10.0 + u * (-15.0 + 6.0 * u))
+    ds = 30.0 * u * u * (1.0 - u) ** 2
+    dds = 60.0 * u * (1.0 - u) * (1.0 - 2.0 * u)
+    r = amplitude * s if sign > 0 else amplitude * (1.0 - s)
+    return r, sign * amplitude * ds / duration, sign * amplitude * dds / duration**2
+
+
+@njit(cache=True)
+def solve_increasing(kind, dp, mu1, mu2, l1, l2, rdot, shifted, coef, lower, upper, guess,
+                     vtol):
+    """Root of G(v) = v - shifted - coef F(v) on [lower, upper], to 4 ulps of v plus ``vtol``.
+
+    With coef = 0 the zero-Re balance -F(v) = 0 is solved instead (G = -F, also increasing).
+    """
+    v = min(max(guess, lower), upper)
+    lo, hi = lower, upper
+    for _ in range(200):
+        force, slope = force_slope(kind, dp, mu1, mu2, l1, l2, v, rdot)
+        if coef == 0.0:
+            g, dg = -force, -slope
+        else:
+            g, dg = v - shifted - coef * force, 1.0 - coef * slope
+        if g == 0.0:
+            return v
+        if g < 0.0:
+            lo = v
+        else:
+            hi = v
+        xtol = 4.0 * _EPS * abs(v) + vtol
+        step = g / dg
+        if abs(step) <= xtol:
+            return min(max(v - step, lo), hi)
+        newton = v - step
+        if lo < newton < hi:
+            v = newton
+        else:
+            v = 0.5 * (lo + hi)
+        if hi - lo <= xtol:
+            return v
+    return v
+
+
+@njit(cache=True)
+def zero_re_root(kind, dp, mu1, mu2, l1, l2, rdot, rddot):
+    """Zero-Re COM velocity v_A(r') as the bracketed root of the force balance, and dv_A/dt.
+
+    dv_A/dt = -(dF/dr') / (dF/dv) r'' by the implicit function theorem.
+    """
+    a1, a2 = -l1 * rdot, l2 * rdot
+    v_a = solve_increasing(kind, dp, mu1, mu2, l1, l2, rdot, 0.0, 0.0,
+                           min(a1, a2), max(a1, a2), 0.0, 1e-300)
+    if rddot == 0.0:
+        return v_a, 0.0
+    _, s1 = eta_slope(kind, dp, v_a + l1 * rdot)
+    _, s2 = eta_slope(kind, dp, v_a - l2 * rdot)
+    s1 *= mu1
+    s2 *= mu2
+    return v_a, (l2 * s2 - l1 * s1) / (s1 + s2) * rddot
+
+
+@njit(cache=True)
+def zero_re(kind, dp, mu1, mu2, l1, l2, rdot, rddot):
+    """v_A and dv_A/dt; closed form v_A = kappa r' for homogeneous (power-law) drag.
+
+    kappa = (rho m1 - m2) / (M (1 + rho)), rho = (mu2 / mu1)^(1 / beta), solves
+    mu1 |kappa + m2/M|^beta = mu2 |kappa - m1/M|^beta.
+    """
+    if kind == LINEAR or kind == POWER:
+        beta = 1.0 if kind == LINEAR else dp[0]
+        rho = (mu2 / mu1) ** (1.0 / beta)
+        kappa = (rho * l2 - l1) / (1.0 + rho)
+        return kappa * rdot, kappa * rddot
+    return zero_re_root(kind, dp, mu1, mu2, l1, l2, rdot, rddot)
+
+
+@njit(cache=True)
+def _motion(mode, phase, period, amplitude, ratio):
+    if mode == MODE_HOLD:
+        return 0.0, 0.0, 0.0
+    return gait_shape(phase, period, amplitude, ratio)
+
+
+@njit(cache=True)
+def integrate(kind, dp, mu1, mu2, m1, m2, mode, duration, amplitude, ratio, p0, p1, v0, x0,
+              rtol, vfloor, xfloor, lscale, stiff, sensitivity, dense, grid):
+    """Integrate one swimmer over phases [p0, p1] of a gait cycle (or a hold) of ``duration``.
+
+    The integrated unknowns are small departures, so that error control and rounding act on
+    what actually varies: w = v - v_A(t) and xi = x - X_A(t) with X_A' = v_A when ``stiff``
+    (the slow manifold; X_A = kappa (r - r(p0)) exactly for power laws), otherwise
+    w = v - v0 and xi = x - x0 - v0 (t - t0). The local error of w is held below
+    ``rtol (vfloor + |w|)``, that of xi below ``rtol (xfloor + |xi|)`` and that of a quadrature
+    X_A below ``rtol (lscale + |X_A|)``.
+
+    A non-empty ``grid`` (increasing phases from p0 to p1, e.g. the first column of an earlier
+    dense table) is followed step by step without error control, which makes the result a
+    smooth function of v0 (for Newton's method on the cycle map).
+
+    Returns (v, x, dv/dv0, dx/dv0, n_steps, n_rejected, dense_table) with dense_table rows
+    (phase, v, x, v') at every accepted step (a 0 x 4 array unless ``dense``).
+    """
+    total = m1 + m2
+    fixed = grid.size > 0
+    grid_index = 1
+    l1, l2 = m2 / total, m1 / total
+    homogeneous = kind == LINEAR or kind == POWER
+    kappa = zero_re(kind, dp, mu1, mu2, l1, l2, 1.0, 0.0)[0] if homogeneous else 0.0
+    span = p1 - p0
+    join = 1.0 / (1.0 + ratio)
+    n_stops = 2
+    stops = np.empty(3)
+    stops[0] = p0
+    if mode == MODE_GAIT and p0 < join < p1:
+        stops[1] = join
+        stops[2] = p1
+        n_stops = 3
+    else:
+        stops[1] = p1
+
+    h = min(1e-2, 0.1 * rtol**0.25) * span
+    vtol = 1e-3 * rtol * vfloor
+    r_start, rd, rdd = _motion(mode, p0, duration, amplitude, ratio)
+    v_ref = v0
+    if stiff:
+        w = v0 - zero_re(kind, dp, mu1, mu2, l1, l2, rd, rdd)[0]
+    else:
+        w = 0.0
+    xi = 0.0
+    x_a = 0.0
+    v, x, dv, dx = v0, x0, 1.0, 0.0
+    cap = 256 if dense else 0
+    table = np.empty((cap, 4))
+    n_dense = 0
+    if dense:
+        table[0, 0], table[0, 1], table[0, 2] = p0, v, x
+        table[0, 3] = force_slope(kind, dp, mu1, mu2, l1, l2, v, rd)[0] / total
+        n_dense = 1
+
+    vs = np.empty(5)
+    ws = np.empty(5)
+    vas = np.empty(5)
+    k = np.empty(5)
+    slopes = np.empty(5)
+    ys = np.empty(5)
+    ks = np.empty(5)
+    k_prev = 0.0
+    n_steps = 0
+    n_rejected = 0
+    for seg in range(n_stops - 1):
+        p = stops[seg]
+        p_stop = stops[seg + 1]
+        while p < p_stop:
+            if n_steps + n_rejected > 10_000_000:
+                raise RuntimeError("integrate: too many steps")
+            if fixed:
+                target = min(grid[grid_index], p_stop)
+                last = target >= p_stop
+                hp = target - p
+            else:
+                last = p + h >= p_stop - 1e-14 * span
+                hp = (p_stop - p) if last else h
+            ht = hp * duration
+            hg = ht * _GAMMA
+            coef = hg / total
+            for i in range(5):
+                c = w
+                for j in range(i):
+                    c += ht * _A[i, j] * k[j]
+                _, rd, rdd = _motion(mode, p + _C[i] * hp, duration, amplitude, ratio)
+                if stiff:
+                    v_a, dv_a = zero_re(kind, dp, mu1, mu2, l1, l2, rd, rdd)
+                else:
+                    v_a, dv_a = v_ref, 0.0
+                vas[i] = v_a
+                # Stage: w = c + hg (F(v_a + w) / M - dv_a), solved for v = v_a + w.
+                shifted = c + v_a - hg * dv_a
+                a1, a2 = -l1 * rd, l2 * rd
+                lower = min(min(a1, a2), shifted)
+                upper = max(max(a1, a2), shifted)
+                guess = v_a + c + hg * (k[i - 1] if i > 0 else k_prev)
+                vs[i] = solve_increasing(kind, dp, mu1, mu2, l1, l2, rd, shifted, coef,
+                                         lower, upper, guess, vtol)
+                ws[i] = vs[i] - v_a
+                k[i] = (ws[i] - c) / hg
+                slopes[i] = force_slope(kind, dp, mu1, mu2, l1, l2, vs[i], rd)[1] / total
+            xi_new = xi
+            x_a_new = x_a
+            err_w = 0.0
+            err_xi = 0.0
+            err_xa = 0.0
+            for i in range(5):
+                xi_new += ht * _B[i] * ws[i]
+                err_w += ht * _E[i] * k[i]
+                err_xi += ht * _E[i] * ws[i]
+                if stiff and not homogeneous:
+                    x_a_new += ht * _B[i] * vas[i]
+                    err_xa += ht * _E[i] * vas[i]
+            p_new = p_stop if last else p + hp
+            if stiff and homogeneous:
+                r_new = _motion(mode, p_new, duration, amplitude, ratio)[0]
+                x_a_new = kappa * (r_new - r_start)
+            # Shampine's filter: the raw embedded estimate overstates stiff-mode errors.
+            filt = 1.0 - hg * slopes[4]
+            err_w = 0.0 if not math.isfinite(filt) else err_w / filt
+            # Never ask for more than rounding of v and x themselves allows.
+            ratio_err = max(abs(err_w) / (rtol * (vfloor + abs(ws[4])) + 16 * _EPS * abs(vs[4])),
+                            abs(err_xi) / (rtol * (xfloor + abs(xi_new))
+                                           + 16 * _EPS * (abs(x) + abs(x_a_new))))
+            if stiff and not homogeneous:
+                ratio_err = max(ratio_err, abs(err_xa) / (rtol * (lscale + abs(x_a_new))))
+            if not math.isfinite(ratio_err):
+                raise FloatingPointError("integrate: non-finite error estimate")
+            if ratio_err <= 1.0 or fixed:
+                if fixed and p + hp >= grid[grid_index]:
+                    grid_index += 1
+                if sensitivity:
+                    for i in range(5):
+                        rhs = dv
+                        for j in range(i):
+                            rhs += ht * _A[i, j] * ks[j]
+                        # An infinite slope (power-law kink) pins the stage: Y_i = 0.
+                        ys[i] = rhs / (1.0 - hg * slopes[i])
+                        ks[i] = (ys[i] - rhs) / hg
+                    for i in range(5):
+                        dx += ht * _B[i] * ys[i]
+                    dv = ys[4]
+                w, xi, x_a = ws[4], xi_new, x_a_new
+                v = vs[4]
+                if stiff:
+                    x = x0 + x_a + xi
+                else:
+                    x = x0 + v_ref * (p_new - p0) * duration + xi
+                k_prev = k[4]
+                p = p_new
+                n_steps += 1
+                if dense:
+                    if n_dense == cap:
+                        bigger = np.empty((2 * cap, 4))
+                        bigger[:cap] = table
+                        table = bigger
+                        cap *= 2
+                    table[n_dense, 0], table[n_dense, 1], table[n_dense, 2] = p, v, x
+                    table[n_dense, 3] = force_slope(kind, dp, mu1, mu2, l1, l2, v, rd)[0] / total
+                    n_dense += 1
+                factor = 0.9 * ratio_err ** -0.25 if ratio_err > 0 else 5.0
+                h = max(h, hp) if last else hp * min(5.0, max(0.2, factor))
+            else:
+                n_rejected += 1
+                h = hp * max(0.1, 0.9 * ratio_err ** -0.25)
+    return v, x, dv, dx, n_steps, n_rejected, table[:n_dense].copy()
+
+
+@njit(cache=True)
+def periodic(kind, dp, mu1, mu2, m1, m2, period, amplitude, ratio, rtol, stiff, vfloor,
+             xfloor, v_guess, max_iter):
+    """Newton shooting on the cycle map; returns (v0, net, slope, iterations, converged).
+
+    Adaptive cycles bring v0 to the level where the cycle map's residual is rounding and
+    step-selection noise; a few more Newton steps on the last adaptive step grid, frozen, then
+    solve the (now smooth) discrete fixed-point equation to rounding, so the noise is not
+    amplified by 1 / (1 - P') when transients decay slowly (large mass).
+    """
+    tol = 1e-3 * rtol * vfloor
+    v0 = v_guess
+    no_grid = np.empty(0)
+    grid = no_grid
+    best = math.inf
+    for it in range(1, max_iter + 1):
+        v1, x1, dv1, dx1, _, _, table = integrate(
+            kind, dp, mu1, mu2, m1, m2, MODE_GAIT, period, amplitude, ratio, 0.0, 1.0, v0, 0.0,
+            rtol, vfloor, xfloor, amplitude, stiff, True, grid.size == 0, grid)
+        residual = v1 - v0
+        correction = -residual / (dv1 - 1.0)
+        if abs(correction) <= tol:
+            # Add back the last correction's first-order effect on the displacement.
+            return v0 + correction, x1 + dx1 * correction, dv1, it, True
+        noise = 10.0 * (rtol * vfloor + 16 * _EPS * abs(v0))
+        if grid.size == 0 and it > 1 and abs(residual) <= noise:
+            grid = table[:, 0].copy()
+        elif grid.size > 0:
+            # On the frozen grid the map is smooth: stop once Newton stops gaining.
+            if abs(correction) >= 0.5 * best:
+                return v0 + correction, x1 + dx1 * correction, dv1, it, True
+            best = abs(correction)
+        v0 += correction
+    return v0, math.nan, math.nan, max_iter, False

@@ -26,10 +26,12 @@ setup(
     maintainer_email="swimmer-sim@example.org",
     description="Inchworm microswimmer simulation and frequency steering in non-Newtonian fluids",
     license="MIT",
-    tests_require=["pytest"],
     entry_points={
         "console_scripts": [
             "swimmer-sim = swimmer_sim.cli:main",
+            "sim_node = swimmer_sim.nodes.sim_node:main",
+            "steer_node = swimmer_sim.nodes.steer_node:main",
+            "recorder = swimmer_sim.nodes.recorder:main",
         ],
     },
 )

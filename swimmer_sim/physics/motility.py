@@ -15,7 +15,6 @@ v = A r' with the paper's A = (mu2 m1 - mu1 m2) / ((mu1 + mu2)(m1 + m2)).
 from __future__ import annotations
 
 import numpy as np
-
 from numba import njit
 
 from . import _kernels

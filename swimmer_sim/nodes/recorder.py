@@ -1,0 +1,360 @@
+"""The ``recorder`` node: record topics into a rosbag2-compatible MCAP bag.
+
+Run it as ``ros2 run swimmer_sim recorder`` (or ``.venv/bin/recorder``) ``--ros-args -p ...``.
+
+Parameters (all read once at start):
+
+- ``topics`` (string[]): topics to record; relative names resolve in the node's namespace, so
+  ``--ros-args -r __ns:=/swimmer1`` records that swimmer. Default: the swimmer's topics
+  ``drive_frequency, odom, joint_states, cycle, goal, steer_status`` and ``/clock``.
+- ``output`` (string): bag directory to create; default ``bags/rosbag2_<UTC timestamp>``.
+- ``chunk_size`` (int, bytes, default 786432) and ``flush_period`` (s, default 0.5): a chunk is
+  finished when it is that big or that old, so a SIGKILL loses at most ``flush_period`` s.
+- ``compression`` (``none`` | ``zstd`` | ``lz4``, default none, like rosbag2): chunk compression.
+- ``discovery_period`` (s, default 0.2): how often the ROS graph is checked for the topics.
+- ``custom_data`` (string[] of ``key=value``): stored in metadata.yaml ``custom_data``.
+- ``parameter_nodes`` (string[], default ``["sim_node"]``): nodes (relative names resolve in
+  the namespace) whose parameters are copied, once, when the node appears, into
+  ``custom_data`` as ``<node name>.<parameter>``; ``swimmer-sim analyze`` takes the swimmer's
+  parameters from ``sim_node.*`` (or ``swimmer.*`` custom_data keys) so its predictions are for
+  the simulated swimmer.
+- ``use_sim_time``: the log time of each message is the node clock at reception, so with
+  ``use_sim_time:=true`` bags are stamped in simulation time (0 until the first ``/clock``).
+
+The recorder is generic: a topic is subscribed as soon as it appears in the graph (checked every
+``discovery_period``), with the type announced there, so topics that appear later are picked up.
+Subscriptions are ``raw=True`` and the CDR bytes are written unchanged. QoS: keep-all history,
+reliable unless a publisher offers only best effort (then best effort, as rosbag2 adapts),
+transient-local if every publisher offers it. The offered QoS profiles and the type hash of the
+publishers go into the bag when the first message of a topic arrives.
+
+Ctrl-C (SIGINT) and SIGTERM finish the bag (summary, statistics, metadata.yaml). After SIGKILL
+the chunks flushed so far are readable with :mod:`swimmer_sim.recording.reader`, and
+``swimmer-sim bag-repair BAG`` rebuilds the summary and metadata.yaml.
+"""
+
+from __future__ import annotations
+
+import importlib
+import json
+import signal
+import sys
+import time
+from dataclasses import dataclass
+
+import rclpy
+from rcl_interfaces.msg import ParameterDescriptor
+from rcl_interfaces.srv import GetParameters, ListParameters
+from rclpy.clock import Clock, ClockType
+from rclpy.exceptions import ParameterUninitializedException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter, parameter_value_to_python
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
+
+from ..recording.metadata import QosProfile
+from ..recording.writer import DEFAULT_CHUNK_SIZE, BagWriter, default_bag_path
+
+__all__ = ["Recorder", "DEFAULT_TOPICS", "main"]
+
+DEFAULT_TOPICS = ["drive_frequency", "odom", "joint_states", "cycle", "goal", "steer_status",
+                  "/clock"]
+
+
+def _duration_pair(duration) -> tuple[int, int]:
+    ns = int(duration.nanoseconds)
+    return ns // 1_000_000_000, ns % 1_000_000_000
+
+
+def qos_record(profile) -> QosProfile:
+    """The rosbag2 record of an rclpy QoSProfile (as returned in TopicEndpointInfo)."""
+    return QosProfile(
+        history=int(profile.history),
+        depth=int(profile.depth),
+        reliability=int(profile.reliability),
+        durability=int(profile.durability),
+        deadline=_duration_pair(profile.deadline),
+        lifespan=_duration_pair(profile.lifespan),
+        liveliness=int(profile.liveliness),
+        liveliness_lease_duration=_duration_pair(profile.liveliness_lease_duration),
+        avoid_ros_namespace_conventions=bool(profile.avoid_ros_namespace_conventions),
+    )
+
+
+def _parameter_text(value) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, float):
+        return repr(value)
+    if isinstance(value, list | tuple):
+        return json.dumps([v if not isinstance(v, bytes) else v.hex() for v in value])
+    if isinstance(value, bytes):
+        return value.hex()
+    return "" if value is None else str(value)
+
+
+@dataclass
+class _ParameterSnapshot:
+    prefix: str
+    list_client: object = None
+    get_client: object = None
+    pending_since: float | None = None
+    done: bool = False
+
+
+def message_class(type_name: str):
+    """The Python message class of ``pkg/msg/Type``."""
+    pkg, namespace, name = type_name.split("/")
+    module = importlib.import_module(f"{pkg}.{namespace}")
+    return getattr(module, name)
+
+
+class Recorder(Node):
+    """Subscribes raw to the configured topics and writes what arrives to a :class:`BagWriter`."""
+
+    def __init__(self, **kwargs):
+        super().__init__("recorder", **kwargs)
+        self.declare_parameter(
+            "topics", DEFAULT_TOPICS,
+            ParameterDescriptor(description="topics to record (relative names resolve in the "
+                                            "node namespace)"))
+        self.declare_parameter(
+            "output", "", ParameterDescriptor(description="bag directory to create; default "
+                                                          "bags/rosbag2_<UTC timestamp>"))
+        self.declare_parameter(
+            "chunk_size", DEFAULT_CHUNK_SIZE,
+            ParameterDescriptor(description="MCAP chunk size limit in bytes (> 0)"))
+        self.declare_parameter(
+            "flush_period", 0.5,
+            ParameterDescriptor(description="finish the open chunk at least this often, s (> 0)"))
+        self.declare_parameter(
+            "compression", "none",
+            ParameterDescriptor(description="chunk compression: none, zstd or lz4"))
+        self.declare_parameter(
+            "discovery_period", 0.2,
+            ParameterDescriptor(description="period of the ROS graph check for topics, s (> 0)"))
+        self.declare_parameter(
+            "custom_data", Parameter.Type.STRING_ARRAY,
+            ParameterDescriptor(description="key=value pairs for metadata.yaml custom_data"))
+        self.declare_parameter(
+            "parameter_nodes", ["sim_node"],
+            ParameterDescriptor(description="nodes whose parameters go into custom_data as "
+                                            "<node>.<parameter>"))
+
+        topics = list(self.get_parameter("topics").value or [])
+        if not topics:
+            raise ValueError("parameter topics: no topic to record")
+        self.topics = sorted({self.resolve_topic_name(t) for t in topics})
+        output = self.get_parameter("output").value or str(default_bag_path())
+        chunk_size = int(self.get_parameter("chunk_size").value)
+        flush_period = float(self.get_parameter("flush_period").value)
+        discovery_period = float(self.get_parameter("discovery_period").value)
+        if chunk_size <= 0:
+            raise ValueError(f"parameter chunk_size: must be > 0, got {chunk_size}")
+        if not flush_period > 0:
+            raise ValueError(f"parameter flush_period: must be > 0, got {flush_period}")
+        if not discovery_period > 0:
+            raise ValueError(f"parameter discovery_period: must be > 0, got {discovery_period}")
+        custom = {}
+        try:
+            items = self.get_parameter("custom_data").value or []
+        except ParameterUninitializedException:
+            items = []
+        for item in items:
+            key, sep, value = item.partition("=")
+            if not sep or not key.strip():
+                raise ValueError(f"parameter custom_data: expected key=value, got {item!r}")
+            custom[key.strip()] = value.strip()
+
+        self.writer = BagWriter(output, chunk_size=chunk_size,
+                                compression=self.get_parameter("compression").value,
+                                custom_data=custom).open()
+        self._recorded: dict[str, tuple[object, ReliabilityPolicy, str]] = {}
+        self._parameter_nodes = {self._node_fqn(n): _ParameterSnapshot(n.rsplit("/", 1)[-1])
+                                 for n in (self.get_parameter("parameter_nodes").value or [])
+                                 if n.strip("/")}
+        self._dropped: dict[str, int] = {}
+        self.get_logger().info(
+            f"recording {', '.join(self.topics)} to {self.writer.path.resolve()}")
+        # Steady-clock timers: with use_sim_time the node clock stands still without /clock.
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._discovery = self.create_timer(discovery_period, self.discover, clock=steady)
+        self._flusher = self.create_timer(flush_period, self.writer.flush, clock=steady)
+        self.discover()
+
+    # -- discovery ------------------------------------------------------------------------------
+
+    def _node_fqn(self, name: str) -> str:
+        if name.startswith("/"):
+            return name
+        return f"{self.get_namespace().rstrip('/')}/{name}"
+
+    def discover(self) -> None:
+        """Subscribe to wanted topics that appeared; re-adapt reliability to new publishers."""
+        if self.writer.closed:
+            return
+        if any(not snap.done for snap in self._parameter_nodes.values()):
+            self._snapshot_parameters()
+        graph = dict(self.get_topic_names_and_types())
+        for topic in self.topics:
+            types = graph.get(topic)
+            if not types:
+                continue
+            current = self._recorded.get(topic)
+            if current is None:
+                if len(types) > 1:
+                    self.get_logger().warning(
+                        f"topic {topic} has several types {types}; recording {types[0]}")
+                self._subscribe(topic, types[0])
+            elif current[1] == ReliabilityPolicy.RELIABLE:
+                publishers = self.get_publishers_info_by_topic(topic)
+                if any(p.qos_profile.reliability == ReliabilityPolicy.BEST_EFFORT
+                       for p in publishers):
+                    self.get_logger().warning(
+                        f"a publisher of {topic} offers best effort only: recording it best "
+                        "effort (messages of reliable publishers may be dropped)")
+                    self.destroy_subscription(current[0])
+                    del self._recorded[topic]
+                    self._subscribe(topic, current[2])
+
+    def _subscribe(self, topic: str, type_name: str) -> None:
+        try:
+            cls = message_class(type_name)
+        except (ImportError, AttributeError, ValueError) as exc:
+            if topic not in self._dropped:
+                self.get_logger().error(f"cannot record {topic}: type {type_name}: {exc}")
+                self._dropped[topic] = 0
+            return
+        publishers = self.get_publishers_info_by_topic(topic)
+        offered = [p.qos_profile for p in publishers]
+        reliable = all(q.reliability != ReliabilityPolicy.BEST_EFFORT for q in offered)
+        latched = bool(offered) and all(
+            q.durability == DurabilityPolicy.TRANSIENT_LOCAL for q in offered)
+        qos = QoSProfile(
+            history=HistoryPolicy.KEEP_ALL,
+            reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+            durability=(DurabilityPolicy.TRANSIENT_LOCAL if latched
+                        else DurabilityPolicy.VOLATILE),
+        )
+
+        def callback(data, info, topic=topic, type_name=type_name):
+            self._record(topic, type_name, data, info)
+
+        subscription = self.create_subscription(cls, topic, callback, qos, raw=True)
+        self._recorded[topic] = (subscription, qos.reliability, type_name)
+        self.get_logger().info(f"subscribed to {topic} [{type_name}]")
+
+    # -- parameters of other nodes --------------------------------------------------------------
+
+    def _snapshot_parameters(self) -> None:
+        services = None
+        for fqn, snap in self._parameter_nodes.items():
+            if snap.done:
+                continue
+            if snap.list_client is None:
+                if services is None:
+                    services = {name for name, _ in self.get_service_names_and_types()}
+                if f"{fqn}/list_parameters" not in services:
+                    continue
+                snap.list_client = self.create_client(ListParameters, f"{fqn}/list_parameters")
+                snap.get_client = self.create_client(GetParameters, f"{fqn}/get_parameters")
+            now = time.monotonic()
+            if snap.pending_since is not None and now - snap.pending_since < 5.0:
+                continue
+            if not (snap.list_client.service_is_ready() and snap.get_client.service_is_ready()):
+                continue
+            snap.pending_since = now
+            future = snap.list_client.call_async(ListParameters.Request())
+            future.add_done_callback(lambda f, fqn=fqn: self._on_parameter_names(fqn, f))
+
+    def _on_parameter_names(self, fqn: str, future) -> None:
+        result = future.result()
+        if result is None or self.writer.closed:
+            return
+        names = sorted(result.result.names)
+        future = self._parameter_nodes[fqn].get_client.call_async(
+            GetParameters.Request(names=names))
+        future.add_done_callback(
+            lambda f, fqn=fqn, names=names: self._on_parameter_values(fqn, names, f))
+
+    def _on_parameter_values(self, fqn: str, names: list[str], future) -> None:
+        result = future.result()
+        snap = self._parameter_nodes[fqn]
+        if result is None or self.writer.closed or snap.done:
+            return
+        self.writer.update_custom_data({
+            f"{snap.prefix}.{name}": _parameter_text(parameter_value_to_python(value))
+            for name, value in zip(names, result.values, strict=False)})
+        snap.done = True
+        self.get_logger().info(f"stored {len(names)} parameters of {fqn} in custom_data")
+
+    # -- recording ------------------------------------------------------------------------------
+
+    def _declare(self, topic: str, type_name: str) -> None:
+        publishers = [p for p in self.get_publishers_info_by_topic(topic)
+                      if p.topic_type == type_name]
+        hashes = {str(p.topic_type_hash) for p in publishers}
+        hashes.discard("")
+        self.writer.add_topic(
+            topic, type_name,
+            offered_qos_profiles=[qos_record(p.qos_profile) for p in publishers],
+            type_description_hash=sorted(hashes)[0] if len(hashes) == 1 else None)
+
+    def _record(self, topic: str, type_name: str, data: bytes, info) -> None:
+        if self.writer.closed:
+            return
+        if topic not in self.writer.topics:
+            self._declare(topic, type_name)
+        now = self.get_clock().now().nanoseconds
+        source = info.get("source_timestamp") if isinstance(info, dict) else None
+        sequence = info.get("publication_sequence_number") if isinstance(info, dict) else None
+        self.writer.write(topic, data, now, source, sequence)
+
+    def close_bag(self):
+        """Finish the bag; safe to call more than once."""
+        if self.writer.closed:
+            return None
+        for topic, (_, _, type_name) in list(self._recorded.items()):
+            if topic not in self.writer.topics:
+                try:
+                    self._declare(topic, type_name)
+                except Exception:  # the graph may be gone at shutdown
+                    self.writer.add_topic(topic, type_name)
+        return self.writer.close()
+
+
+def main(args=None) -> int:
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.ALL)
+    node = None
+    status = 0
+    executor = SingleThreadedExecutor()
+    try:
+        node = Recorder()
+        executor.add_node(node)
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except (ValueError, FileExistsError) as exc:
+        print(f"recorder: error: {exc}", file=sys.stderr)
+        status = 2
+    finally:
+        # rclpy's handlers turned SIGINT/SIGTERM into a shutdown; a second signal must not
+        # interrupt finishing the bag.
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, signal.SIG_IGN)
+        if node is not None:
+            started = time.monotonic()
+            metadata = node.close_bag()
+            if metadata is not None:
+                print(f"recorder: wrote {node.writer.path} ({metadata.message_count} messages, "
+                      f"finished in {time.monotonic() - started:.2f} s)", file=sys.stderr)
+            executor.remove_node(node)
+            node.destroy_node()
+        executor.shutdown(timeout_sec=0.0)
+        rclpy.try_shutdown()
+    return status
+
+
+if __name__ == "__main__":
+    sys.exit(main())

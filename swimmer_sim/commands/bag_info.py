@@ -70,8 +70,8 @@ def info_text(path) -> str:
         lines.append(f"{'Service:':<19}0")
         lines.append("Service information: ")
         if not bag.complete:
-            broken = [f"{f.path.name} ({f.error})" for f in bag.files if not f.complete]
-            lines.append(f"{'Status:':<19}INCOMPLETE: no summary in {', '.join(broken)}; "
+            broken = [f"{f.path.name}: {f.error}" for f in bag.files if not f.complete]
+            lines.append(f"{'Status:':<19}INCOMPLETE ({'; '.join(broken)}); "
                          f"read {format_size(bag.salvaged_bytes)} intact, "
                          f"{format_size(bag.lost_bytes)} unreadable at the end. "
                          f"Run: swimmer-sim bag-repair {Path(path)}")

@@ -325,6 +325,11 @@ class Recorder(Node):
 
 
 def main(args=None) -> int:
+    # SIGINT and SIGTERM end the recording through rclpy's handlers (installed by init for
+    # both), which shut the context down so that spin returns between callbacks. Python's own
+    # SIGINT handler, which rclpy chains to, would raise KeyboardInterrupt anywhere, possibly
+    # in the middle of writing a message; replace it by one that does nothing.
+    signal.signal(signal.SIGINT, lambda *_: None)
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.ALL)
     node = None
     status = 0

@@ -145,11 +145,14 @@ class McapFile:
             records = list(reader.iter_metadata())
             self.complete = True
             self._reader = reader
-        except _READ_ERRORS as exc:
+        except _READ_ERRORS:
             self.summary = None
             self.complete = False
-            self.error = str(exc) or type(exc).__name__
             self._scan = scan_mcap(self.path)
+            # The footer check failing only says "not finished"; the scan says where it broke.
+            self.error = "no summary section, recording not finished"
+            if self._scan.good_bytes < self.size:
+                self.error += f"; stops at byte {self._scan.good_bytes}: {self._scan.error}"
             records = self._scan.metadata
         self.rosbag2_metadata = [m for m in records if m.name == "rosbag2"]
         self.custom_data_records = [m for m in records if m.name == CUSTOM_DATA_RECORD]

@@ -39,6 +39,7 @@ _C = np.array([1 / 4, 3 / 4, 11 / 20, 1 / 2, 1.0])
 _B = _A[-1].copy()
 _E = _B - np.array([59 / 48, -17 / 96, 225 / 32, -85 / 12, 0.0])
 _EPS = 2.220446049250313e-16
+KINK_SAFETY = 1000.0
 
 
 @njit(cache=True)
@@ -90,38 +91,40 @@ def gait_shape(phase, period, amplitude, ratio):
 
 
 @njit(cache=True)
-def solve_increasing(kind, dp, mu1, mu2, l1, l2, rdot, shifted, coef, lower, upper, guess,
-                     vtol):
-    """Root of G(v) = v - shifted - coef F(v) on [lower, upper], to 4 ulps of v plus ``vtol``.
+def solve_increasing(kind, dp, mu1, mu2, l1, l2, rdot, base, shifted, coef, lower, upper, guess,
+                     wtol):
+    """Root w in [lower, upper] of G(w) = w - shifted - coef F(base + w), increasing in w.
 
-    With coef = 0 the zero-Re balance -F(v) = 0 is solved instead (G = -F, also increasing).
+    The unknown is the departure w from a reference velocity ``base``, so that w keeps its own
+    relative precision (the rounding of base + w enters only through F). With coef = 0 the
+    zero-Re balance -F(base + w) = 0 is solved instead. Converged to 4 ulps of w plus ``wtol``.
     """
-    v = min(max(guess, lower), upper)
+    w = min(max(guess, lower), upper)
     lo, hi = lower, upper
     for _ in range(200):
-        force, slope = force_slope(kind, dp, mu1, mu2, l1, l2, v, rdot)
+        force, slope = force_slope(kind, dp, mu1, mu2, l1, l2, base + w, rdot)
         if coef == 0.0:
             g, dg = -force, -slope
         else:
-            g, dg = v - shifted - coef * force, 1.0 - coef * slope
+            g, dg = w - shifted - coef * force, 1.0 - coef * slope
         if g == 0.0:
-            return v
+            return w
         if g < 0.0:
-            lo = v
+            lo = w
         else:
-            hi = v
-        xtol = 4.0 * _EPS * abs(v) + vtol
+            hi = w
+        xtol = 4.0 * _EPS * abs(w) + wtol
         step = g / dg
         if abs(step) <= xtol:
-            return min(max(v - step, lo), hi)
-        newton = v - step
+            return min(max(w - step, lo), hi)
+        newton = w - step
         if lo < newton < hi:
-            v = newton
+            w = newton
         else:
-            v = 0.5 * (lo + hi)
+            w = 0.5 * (lo + hi)
         if hi - lo <= xtol:
-            return v
-    return v
+            return w
+    return w
 
 
 @njit(cache=True)
@@ -131,7 +134,7 @@ def zero_re_root(kind, dp, mu1, mu2, l1, l2, rdot, rddot):
     dv_A/dt = -(dF/dr') / (dF/dv) r'' by the implicit function theorem.
     """
     a1, a2 = -l1 * rdot, l2 * rdot
-    v_a = solve_increasing(kind, dp, mu1, mu2, l1, l2, rdot, 0.0, 0.0,
+    v_a = solve_increasing(kind, dp, mu1, mu2, l1, l2, rdot, 0.0, 0.0, 0.0,
                            min(a1, a2), max(a1, a2), 0.0, 1e-300)
     if rddot == 0.0:
         return v_a, 0.0
@@ -188,6 +191,7 @@ def integrate(kind, dp, mu1, mu2, m1, m2, mode, duration, amplitude, ratio, p0, 
     grid_index = 1
     l1, l2 = m2 / total, m1 / total
     homogeneous = kind == LINEAR or kind == POWER
+    kinked = kind == POWER and dp[0] < 1.0
     kappa = zero_re(kind, dp, mu1, mu2, l1, l2, 1.0, 0.0)[0] if homogeneous else 0.0
     span = p1 - p0
     join = 1.0 / (1.0 + ratio)
@@ -246,6 +250,7 @@ def integrate(kind, dp, mu1, mu2, m1, m2, mode, duration, amplitude, ratio, p0, 
             ht = hp * duration
             hg = ht * _GAMMA
             coef = hg / total
+            rd_start = _motion(mode, p, duration, amplitude, ratio)[1]
             for i in range(5):
                 c = w
                 for j in range(i):
@@ -256,15 +261,16 @@ def integrate(kind, dp, mu1, mu2, m1, m2, mode, duration, amplitude, ratio, p0, 
                 else:
                     v_a, dv_a = v_ref, 0.0
                 vas[i] = v_a
-                # Stage: w = c + hg (F(v_a + w) / M - dv_a), solved for v = v_a + w.
-                shifted = c + v_a - hg * dv_a
-                a1, a2 = -l1 * rd, l2 * rd
+                # Stage: w = c + hg (F(v_a + w) / M - dv_a). Its root lies between the
+                # explicit part and the zero-Re velocity, which the body anchors bracket.
+                shifted = c - hg * dv_a
+                a1, a2 = -l1 * rd - v_a, l2 * rd - v_a
                 lower = min(min(a1, a2), shifted)
                 upper = max(max(a1, a2), shifted)
-                guess = v_a + c + hg * (k[i - 1] if i > 0 else k_prev)
-                vs[i] = solve_increasing(kind, dp, mu1, mu2, l1, l2, rd, shifted, coef,
+                guess = c + hg * (k[i - 1] if i > 0 else k_prev)
+                ws[i] = solve_increasing(kind, dp, mu1, mu2, l1, l2, rd, v_a, shifted, coef,
                                          lower, upper, guess, vtol)
-                ws[i] = vs[i] - v_a
+                vs[i] = v_a + ws[i]
                 k[i] = (ws[i] - c) / hg
                 slopes[i] = force_slope(kind, dp, mu1, mu2, l1, l2, vs[i], rd)[1] / total
             xi_new = xi
@@ -286,6 +292,19 @@ def integrate(kind, dp, mu1, mu2, m1, m2, mode, duration, amplitude, ratio, p0, 
             # Shampine's filter: the raw embedded estimate overstates stiff-mode errors.
             filt = 1.0 - hg * slopes[4]
             err_w = 0.0 if not math.isfinite(filt) else err_w / filt
+            if kinked:
+                # A body speed crossing zero within the step meets the infinite-slope kink of
+                # a power law with beta < 1: the solution is only C^1 there and the embedded
+                # pair, built for smooth solutions, underestimates the error; be strict.
+                crossed = False
+                for i in range(5):
+                    _, rd_i, _ = _motion(mode, p + _C[i] * hp, duration, amplitude, ratio)
+                    if ((vs[i] + l1 * rd_i) * (v + l1 * rd_start) <= 0.0
+                            or (vs[i] - l2 * rd_i) * (v - l2 * rd_start) <= 0.0):
+                        crossed = True
+                if crossed:
+                    err_w *= KINK_SAFETY
+                    err_xi *= KINK_SAFETY
             # Never ask for more than rounding of v and x themselves allows.
             ratio_err = max(abs(err_w) / (rtol * (vfloor + abs(ws[4])) + 16 * _EPS * abs(vs[4])),
                             abs(err_xi) / (rtol * (xfloor + abs(xi_new))

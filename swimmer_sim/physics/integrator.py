@@ -10,11 +10,10 @@ at the infinite-slope kink of power laws with beta < 1.
 
 Error control: the unknowns are the departures of v and x from a reference motion (the zero-Re
 motion where the effective Reynolds number Re < 1, the uniform motion at the start velocity
-otherwise), and their local errors are held below ``rtol`` times their own size plus a floor,
-``error_floor_factor(Re) * A / T`` for the velocity and ``error_floor_factor(Re) * A`` for the
-position: the floor shrinks with the size of the departure, which is O(Re) at small Re and
-O(1/Re) at large Re. The relative accuracy of the net displacement per cycle is shown by the
-convergence tests in ``test/test_steady.py``.
+otherwise), and their local errors are held below ``rtol`` times their own size plus a floor
+(:func:`error_floors`) that shrinks with the size of the departure, which is O(Re) at small Re
+and O(1/Re) at large Re. The relative accuracy of the net displacement per cycle is shown by
+the convergence tests in ``test/test_steady.py``.
 """
 
 from __future__ import annotations
@@ -29,7 +28,7 @@ from .inchworm import Inchworm
 from .reynolds import effective_reynolds
 
 __all__ = ["Segment", "SegmentSolution", "integrate_segment", "cycle_segment", "hold_segment",
-           "hermite_interpolate"]
+           "hermite_interpolate", "error_floors", "error_floor_factor"]
 
 
 _NO_GRID = np.empty(0)
@@ -90,10 +89,36 @@ class SegmentSolution:
 
 
 def error_floor_factor(reynolds):
-    """min(1, Re, 1/Re): the size of the departures from the reference motion, relative."""
+    """max(1e-6, min(1, Re, 1/Re)): the relative size of the departures from the reference motion.
+
+    Below 1e-6 the departure's contribution to the position is itself below 1e-6 A and needs no
+    finer absolute resolution than 1e-6 rtol A.
+    """
     reynolds = np.asarray(reynolds, dtype=float)
     with np.errstate(divide="ignore"):
-        return np.minimum(1.0, np.minimum(reynolds, 1.0 / reynolds))
+        return np.maximum(1e-6, np.minimum(1.0, np.minimum(reynolds, 1.0 / reynolds)))
+
+
+def error_floors(model: Inchworm, gait: ReciprocalGait):
+    """Absolute error floors (m/s, m) for the velocity and position departures of a cycle.
+
+    The velocity floor is ``error_floor_factor(Re) A / T``. The position floor is
+    ``error_floor_factor(Re) A``; where Re < 1 it is raised to the zero-Re net displacement per
+    cycle when that is larger (a Carreau-Yasuda fluid): the departure from the zero-Re motion
+    then only has to be resolved relative to the net displacement it corrects, not relative to
+    its own O(Re) size.
+    """
+    from .motility import zero_re_net_displacement
+
+    reynolds = effective_reynolds(model, gait)
+    factor = error_floor_factor(reynolds)
+    vfloor = factor * gait.amplitude / gait.period
+    xfloor = factor * gait.amplitude
+    if not model.drag.homogeneous and np.any(reynolds < 1):
+        zero_re_net = np.abs(zero_re_net_displacement(model, gait, rtol=1e-6))
+        xfloor = np.where(reynolds < 1, np.maximum(xfloor, np.minimum(gait.amplitude, zero_re_net)),
+                          xfloor)
+    return vfloor, xfloor
 
 
 def flatten_batch(model: Inchworm, gait: ReciprocalGait | None, *extra):
@@ -130,8 +155,7 @@ def integrate_segment(model: Inchworm, segment: Segment, v0=0.0, x0=0.0, *, rtol
     gait = segment.gait
     if gait is not None:
         reynolds = effective_reynolds(model, gait)
-        factor = error_floor_factor(reynolds)
-        vfloor, xfloor = factor * gait.amplitude / gait.period, factor * gait.amplitude
+        vfloor, xfloor = error_floors(model, gait)
     else:
         reynolds, vfloor, xfloor = np.inf, 1.0, 1.0
     shape, dp, flat = flatten_batch(model, gait, segment.duration, v0, x0, vfloor, xfloor,

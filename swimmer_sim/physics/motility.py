@@ -46,28 +46,42 @@ def zero_re_velocity(model: Inchworm, shape_rate):
                          rdot).reshape(shape)
 
 
-def zero_re_net_displacement(model: Inchworm, gait: ReciprocalGait, *, nodes=64, panels=4):
+def zero_re_net_displacement(model: Inchworm, gait: ReciprocalGait, *, rtol=1e-13,
+                             max_panels=1024):
     """Net COM displacement per cycle (m) of the zero-Re swimmer, int_0^T A(r'(t)) dt.
 
     Each stroke is integrated in its own stroke variable u (t = t_e u on expansion), where the
-    integrand A(A_r s'(u) / t_e) t_e is smooth, by composite Gauss-Legendre quadrature with
-    ``panels`` panels of ``nodes`` points; it converges spectrally (tested against a doubled
-    rule). Parameters of the model and gait broadcast to a batch.
+    integrand A(A_r s'(u) / t_e) t_e is smooth, by composite 32-point Gauss-Legendre
+    quadrature; the number of panels doubles until two successive results agree to ``rtol``
+    (relative to the stroke's own displacement scale). Parameters broadcast to a batch.
     """
+    shape, _, _ = flatten_batch(model, gait)
+    batched = _with_trailing_axis(model, shape)
+    t_e = np.broadcast_to(gait.expansion_time, shape)[..., None]
+    t_c = np.broadcast_to(gait.contraction_time, shape)[..., None]
+    amp = np.broadcast_to(gait.amplitude, shape)[..., None]
+    scale = np.broadcast_to(gait.amplitude, shape)
+    previous = None
+    panels = 4
+    while True:
+        u, weights = _composite_gauss_legendre(panels)
+        _, ds, _ = smoothstep5(u)
+        expansion = zero_re_velocity(batched, amp * ds / t_e) * t_e
+        contraction = zero_re_velocity(batched, -amp * ds / t_c) * t_c
+        net = np.sum((expansion + contraction) * weights, axis=-1)
+        if previous is not None and np.all(np.abs(net - previous) <= rtol * scale):
+            return net
+        if panels >= max_panels:
+            raise RuntimeError("zero_re_net_displacement: quadrature did not converge")
+        previous, panels = net, 2 * panels
+
+
+def _composite_gauss_legendre(panels, nodes=32):
     base_nodes, base_weights = np.polynomial.legendre.leggauss(nodes)
     edges = np.linspace(0.0, 1.0, panels + 1)
     half = 0.5 * np.diff(edges)
     u = (edges[:-1, None] + half[:, None] * (base_nodes[None, :] + 1.0)).ravel()
-    weights = (half[:, None] * base_weights[None, :]).ravel()
-    _, ds, _ = smoothstep5(u)
-    shape, _, _ = flatten_batch(model, gait)
-    t_e = np.broadcast_to(gait.expansion_time, shape)[..., None]
-    t_c = np.broadcast_to(gait.contraction_time, shape)[..., None]
-    amp = np.broadcast_to(gait.amplitude, shape)[..., None]
-    batched = _with_trailing_axis(model, shape)
-    expansion = zero_re_velocity(batched, amp * ds / t_e) * t_e
-    contraction = zero_re_velocity(batched, -amp * ds / t_c) * t_c
-    return np.sum((expansion + contraction) * weights, axis=-1)
+    return u, (half[:, None] * base_weights[None, :]).ravel()
 
 
 def _with_trailing_axis(model: Inchworm, shape) -> Inchworm:

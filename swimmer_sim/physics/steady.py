@@ -20,7 +20,7 @@ from .inchworm import Inchworm
 from .integrator import (
     SegmentSolution,
     cycle_segment,
-    error_floor_factor,
+    error_floors,
     flatten_batch,
     integrate_segment,
 )
@@ -90,16 +90,16 @@ def periodic_orbit(model: Inchworm, gait: ReciprocalGait, *, rtol=1e-11, v0_gues
     if not 0 < rtol < 1:
         raise ValueError(f"rtol must be in (0, 1), got {rtol}")
     reynolds = effective_reynolds(model, gait)
-    factor = error_floor_factor(reynolds)
-    shape, dp, flat = flatten_batch(model, gait, v0_guess, reynolds, factor)
-    m1, mass_ratio, mu1, drag_ratio, period, amp, ratio, guess, ref, fac = flat
+    vfloor, xfloor = error_floors(model, gait)
+    shape, dp, flat = flatten_batch(model, gait, v0_guess, reynolds, vfloor, xfloor)
+    m1, mass_ratio, mu1, drag_ratio, period, amp, ratio, guess, ref, vff, xff = flat
     out = np.empty((4, m1.size))
     worst = 0
     for i in range(m1.size):
         v0, net, slope, iterations, ok = _kernels.periodic(
             model.drag.kind, dp[i], mu1[i], drag_ratio[i] * mu1[i], m1[i],
             mass_ratio[i] * m1[i], period[i], amp[i], ratio[i], rtol, bool(ref[i] < 1.0),
-            fac[i] * amp[i] / period[i], fac[i] * amp[i], guess[i], max_iter)
+            vff[i], xff[i], guess[i], max_iter)
         if not ok:
             raise RuntimeError(f"periodic_orbit: no convergence in {max_iter} Newton iterations "
                                f"(m1 = {m1[i]} kg, period = {period[i]} s)")

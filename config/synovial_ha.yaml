@@ -1,0 +1,26 @@
+# sim_node (and steer_node) parameters, Carreau-Yasuda fluid of the paper's Table 1:
+# Synovial fluid (hyaluronic acid derivatives), Chernos et al. 2017.
+#   eta0 = 0.08 Pa s, eta_inf = 0.003 Pa s, lambda = 0.03 s, a = 1.02, n = 0.330.
+# Driven at a period of about lambda, where the paper's Carreau-Yasuda net motion is largest.
+# Run: ros2 run swimmer_sim sim_node --ros-args --params-file config/synovial_ha.yaml
+# Doubles must be written as doubles (10.0, not 10).
+/**:
+  ros__parameters:
+    fluid: synovial_ha
+    # Carreau-Yasuda overrides of the preset (.nan = the preset's value):
+    eta0: .nan                # Pa s
+    eta_inf: .nan             # Pa s
+    lam: .nan                 # s
+    a: .nan
+    n: .nan
+    m1: 0.00390625            # kg (2^-8)
+    mass_ratio: 10.0          # m2 / m1
+    mu1: 1.0                  # drag coefficient of body 1
+    drag_ratio: 0.1           # mu2 / mu1
+    amplitude: 1.0            # m, stroke length
+    contraction_ratio: 0.2    # contraction time / expansion time
+    max_frequency: 100.0      # Hz, commands above are refused
+    publish_clock: true
+    drive_frequency: 33.33    # Hz (period ~ lambda); 0 = at rest
+    publish_rate: 3000.0      # Hz of simulation time
+    real_time_factor: 1.0

@@ -1,0 +1,566 @@
+"""sim_node: commands, cycle boundaries, refusals, parameters, reset, pause, /clock, configs.
+
+In-process tests drive the simulation by hand (``autostart=False``, :meth:`advance_samples`)
+or let it run on its timer; subprocess tests start the ``sim_node`` console script of the venv.
+Every wait is bounded (:func:`conftest.wait_for`).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import json
+import math
+import re
+import signal
+import subprocess
+import sys
+import time
+import uuid
+from pathlib import Path
+
+import pytest
+import yaml
+from conftest import wait_for
+
+pytestmark = pytest.mark.ros
+
+ROOT = Path(__file__).resolve().parents[1]
+CONFIGS = sorted((ROOT / "config").glob("*.yaml"))
+SIM_NODE = Path(sys.executable).parent / "sim_node"
+M1 = 2.0**-8
+START_TIMEOUT = 60.0     # a fresh checkout compiles the numba kernels on first import
+
+
+@pytest.fixture(scope="module", autouse=True)
+def warm_kernels():
+    """Compile (or load from cache) every kernel the node uses before any node starts."""
+    from swimmer_sim.physics import Inchworm, make_drag
+    from swimmer_sim.physics.stepper import SwimmerStepper
+
+    stepper = SwimmerStepper(Inchworm(make_drag("synovial")), frequency=1.0)
+    stepper.advance_to(1.5)
+    stepper.request_frequency(0.0)
+    stepper.advance_to(3.5)
+    stepper.request_frequency(2.0)
+    stepper.advance_to(4.0)
+
+
+def orbit_net(period, fluid="synovial", m1=M1):
+    """Net displacement per cycle from the ``swimmer-sim orbit`` command."""
+    from swimmer_sim import cli
+
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out):
+        assert cli.main(["orbit", "--fluid", fluid, "--m1", repr(m1), "--period", repr(period),
+                         "--json"]) == 0
+    return json.loads(out.getvalue())["net_displacement_per_cycle"]
+
+
+def stamp(header_stamp):
+    return header_stamp.sec + header_stamp.nanosec * 1e-9
+
+
+class Harness:
+    """A SimNode and a listener node in one executor, with recorded messages."""
+
+    def __init__(self, context, overrides=None, autostart=False, namespace=None, **kwargs):
+        import rclpy
+        from geometry_msgs.msg import Vector3Stamped
+        from nav_msgs.msg import Odometry
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.parameter import Parameter
+        from rosgraph_msgs.msg import Clock
+        from sensor_msgs.msg import JointState
+        from std_msgs.msg import Float64
+
+        from swimmer_sim.nodes.sim_node import SimNode
+
+        params = [Parameter(k, value=v) for k, v in (overrides or {}).items()]
+        self.sim = SimNode(context=context, parameter_overrides=params, autostart=autostart,
+                           namespace=namespace, **kwargs)
+        self.node = rclpy.create_node(f"listener_{uuid.uuid4().hex[:8]}", context=context,
+                                      namespace=namespace)
+        self.cycles, self.odom, self.joints, self.clock = [], [], [], []
+        qos = 1000
+        self.node.create_subscription(Vector3Stamped, "cycle", self.cycles.append, 10000)
+        self.node.create_subscription(Odometry, "odom", self.odom.append, qos)
+        self.node.create_subscription(JointState, "joint_states", self.joints.append, qos)
+        self.node.create_subscription(
+            Clock, "/clock", lambda m: self.clock.append((time.monotonic(), stamp(m.clock))),
+            qos)
+        self.command_pub = self.node.create_publisher(Float64, "drive_frequency", 10)
+        self.executor = SingleThreadedExecutor(context=context)
+        self.executor.add_node(self.sim.node)
+        self.executor.add_node(self.node)
+        self.spin = lambda t: self.executor.spin_once(timeout_sec=t)
+        wait_for(lambda: (self.command_pub.get_subscription_count() > 0
+                          and self.sim._odom_pub.get_subscription_count() > 0
+                          and self.sim._cycle_pub.get_subscription_count() > 0),
+                 10.0, spin=self.spin, message="discovery between the sim and listener nodes")
+
+    def command(self, value):
+        from std_msgs.msg import Float64
+
+        handled = self.sim.commands_accepted + self.sim.commands_refused
+        self.command_pub.publish(Float64(data=float(value)))
+        wait_for(lambda: self.sim.commands_accepted + self.sim.commands_refused > handled, 10.0,
+                 spin=self.spin, message=f"the node to handle command {value!r}")
+
+    def advance(self, samples):
+        """Publish ``samples`` state samples and wait until the listener has them all."""
+        before = len(self.odom)
+        self.sim.advance_samples(samples)
+        wait_for(lambda: len(self.odom) >= before + samples, 10.0, spin=self.spin,
+                 message=f"{samples} odom messages")
+        self.spin_for(0.05)
+
+    def spin_for(self, seconds):
+        deadline = time.monotonic() + seconds
+        while time.monotonic() < deadline:
+            self.spin(0.01)
+
+    def call(self, srv_type, name, request):
+        client = self.node.create_client(srv_type, name)
+        assert client.wait_for_service(timeout_sec=10.0), f"service {name} not available"
+        future = client.call_async(request)
+        wait_for(future.done, 10.0, spin=self.spin, message=f"a response from {name}")
+        self.node.destroy_client(client)
+        return future.result()
+
+    def close(self):
+        self.executor.shutdown(timeout_sec=1.0)
+        self.sim.destroy()
+        self.node.destroy_node()
+
+
+@pytest.fixture
+def harness(rclpy_context):
+    made = []
+
+    def make(overrides=None, **kwargs):
+        h = Harness(rclpy_context, overrides, **kwargs)
+        made.append(h)
+        return h
+
+    yield make
+    for h in made:
+        h.close()
+
+
+BASE = dict(fluid="synovial", m1=M1, publish_rate=10.0, real_time_factor=0.0)
+
+
+def test_commanded_frequency_moves_swimmer_as_predicted(harness):
+    h = harness(dict(BASE, drive_frequency=0.0))
+    h.command(0.5)                     # from rest (a hold): the first cycle starts at once
+    assert h.sim.stepper.requested_frequency == 0.5
+    h.advance(1 + 4 * 20)              # t = 0 .. 8 s, four 2 s cycles
+    wait_for(lambda: len(h.cycles) >= 4, 10.0, spin=h.spin, message="4 cycle messages")
+    net = orbit_net(2.0)
+    assert [stamp(c.header.stamp) for c in h.cycles] == [0.0, 2.0, 4.0, 6.0]
+    for c in h.cycles:
+        assert c.header.frame_id == "odom"
+        assert c.vector.y == pytest.approx(2.0, rel=1e-15)
+        assert c.vector.z == pytest.approx(c.vector.x / 2.0, rel=1e-15)
+    for c in h.cycles[2:]:
+        assert c.vector.x == pytest.approx(net, rel=1e-6)
+    last = h.odom[-1]
+    assert stamp(last.header.stamp) == pytest.approx(8.0, abs=1e-9)
+    assert last.header.frame_id == "odom" and last.child_frame_id == "base_link"
+    assert last.pose.pose.orientation.w == 1.0 and last.pose.pose.orientation.z == 0.0
+    assert last.pose.pose.position.x == pytest.approx(sum(c.vector.x for c in h.cycles),
+                                                      rel=1e-9)
+    # synovial at T = 2 s moves backwards (at T = lambda it moves forwards)
+    assert net < 0 and last.pose.pose.position.x < 0
+    joint = h.joints[-1]
+    assert list(joint.name) == ["shape"] and joint.position[0] == 0.0   # on a boundary
+    mid = h.joints[5]                                       # t = 0.5 s, expansion stroke
+    assert 0 < mid.position[0] < 1 and mid.velocity[0] > 0 and mid.effort[0] != 0
+
+
+def test_raw_and_message_object_publishing_agree(harness):
+    import numpy as np
+
+    from swimmer_sim.physics import Inchworm, make_drag
+    from swimmer_sim.physics.stepper import SwimmerStepper
+
+    h = harness(dict(BASE, drive_frequency=0.5))
+    assert h.sim.raw_publishing
+    h.advance(7)
+    h.sim.raw_publishing = False          # the fallback path
+    h.advance(7)
+    reference = SwimmerStepper(Inchworm(make_drag("synovial"), m1=M1), frequency=0.5)
+    samples, _ = reference.advance((np.arange(14) * 100_000_000).astype(float) * 1e-9)
+    assert [o.header.stamp.nanosec for o in h.odom] == [j.header.stamp.nanosec
+                                                          for j in h.joints]
+    for k, (o, j) in enumerate(zip(h.odom, h.joints, strict=True)):
+        assert stamp(o.header.stamp) == pytest.approx(k * 0.1, abs=1e-12)
+        assert o.pose.pose.position.x == samples.position[k]
+        assert o.twist.twist.linear.x == samples.velocity[k]
+        assert (j.position[0], j.velocity[0], j.effort[0]) == (
+            samples.shape[k], samples.shape_rate[k], samples.force[k])
+        assert o.header.frame_id == "odom" and o.child_frame_id == "base_link"
+        assert list(j.name) == ["shape"]
+
+
+def test_frequency_change_lands_on_cycle_boundary(harness):
+    h = harness(dict(BASE, drive_frequency=0.5))
+    h.advance(11)                      # t = 0 .. 1 s, mid-cycle
+    h.command(2.0)
+    assert h.sim.stepper.frequency == 0.5
+    h.advance(35)                      # to t = 4.5 s
+    wait_for(lambda: len(h.cycles) >= 5, 10.0, spin=h.spin, message="5 cycle messages")
+    starts = [stamp(c.header.stamp) for c in h.cycles]
+    periods = [c.vector.y for c in h.cycles]
+    assert starts == pytest.approx([0.0, 2.0, 2.5, 3.0, 3.5, 4.0])
+    assert periods == pytest.approx([2.0, 0.5, 0.5, 0.5, 0.5, 0.5])
+    at_boundary = [j for j in h.joints if abs(stamp(j.header.stamp) - 2.0) < 1e-9]
+    assert at_boundary and at_boundary[0].position[0] == 0.0
+    assert at_boundary[0].velocity[0] == 0.0
+    # just after the boundary the shape follows the 2 Hz gait: r(0.1 s) of a 0.5 s cycle
+    from swimmer_sim.physics import ReciprocalGait
+
+    after = [j for j in h.joints if abs(stamp(j.header.stamp) - 2.1) < 1e-9][0]
+    assert after.position[0] == pytest.approx(float(ReciprocalGait(0.5).shape(0.1)[0]),
+                                              rel=1e-12)
+
+
+def test_bad_commands_are_refused_and_change_nothing(harness):
+    h = harness(dict(BASE, drive_frequency=0.5, max_frequency=10.0))
+    h.advance(5)
+    before = h.sim.stepper.requested_frequency
+    for bad in (math.nan, math.inf, -math.inf, -1.0, 10.5, 1e300):
+        h.command(bad)
+        assert h.sim.stepper.requested_frequency == before
+        assert h.sim.stepper.frequency == 0.5
+    assert h.sim.commands_refused == 6 and h.sim.commands_accepted == 0
+    assert h.sim.command_frequency(10.0)          # the maximum itself is accepted
+    assert h.sim.stepper.requested_frequency == 10.0
+
+
+def test_zero_frequency_finishes_cycle_and_holds(harness):
+    h = harness(dict(BASE, drive_frequency=0.5))
+    h.advance(11)
+    h.command(0.0)
+    h.advance(40)                                    # to t = 5 s
+    assert len(h.cycles) == 1 and h.cycles[0].vector.y == pytest.approx(2.0)
+    late = [j for j in h.joints if stamp(j.header.stamp) >= 2.0]
+    assert late and all(j.position[0] == 0.0 and j.velocity[0] == 0.0 for j in late)
+    speeds = [abs(o.twist.twist.linear.x) for o in h.odom if stamp(o.header.stamp) >= 2.0]
+    assert speeds[-1] < speeds[0] and speeds[-1] < 1e-6      # coasts, velocity decays
+
+
+def _set_params(h, **values):
+    from rcl_interfaces.srv import SetParameters
+    from rclpy.parameter import Parameter
+
+    request = SetParameters.Request()
+    request.parameters = [Parameter(k, value=v).to_parameter_msg() for k, v in values.items()]
+    return h.call(SetParameters, f"/{h.sim.node.get_name()}/set_parameters", request).results
+
+
+REFUSED = [
+    ("m1", -1.0), ("m1", 0.0), ("m1", math.nan), ("m1", "heavy"), ("contraction_ratio", 0.0),
+    ("mass_ratio", math.inf), ("publish_rate", 0.0), ("real_time_factor", -1.0),
+    ("drive_frequency", 150.0), ("drive_frequency", -0.5), ("drive_frequency", math.nan),
+    ("max_frequency", 0.1), ("fluid", "honey"), ("fluid", 3.0), ("n", 2.0), ("eta_inf", 10.0),
+    ("beta", -1.0), ("publish_clock", 1.5), ("amplitude", True),
+]
+
+
+def test_out_of_range_parameters_are_refused(harness):
+    h = harness(dict(BASE, drive_frequency=0.5))
+    for name, value in REFUSED:
+        before = h.sim.node.get_parameter(name).value
+        (result,) = _set_params(h, **{name: value})
+        assert not result.successful, (name, value)
+        assert re.search(rf"\b{name}\b", result.reason), (name, value, result.reason)
+        after = h.sim.node.get_parameter(name).value
+        assert after == before or (math.isnan(after) and math.isnan(before)), (name, value)
+    assert h.sim.stepper.requested_frequency == 0.5
+    assert h.sim.stepper.model.m1 == M1
+    # the same refusals through the node's own API
+    from rclpy.parameter import Parameter
+
+    (result,) = h.sim.node.set_parameters([Parameter("mu1", value=-3.0)])
+    assert not result.successful and re.search(r"\bmu1\b", result.reason)
+
+
+def test_valid_parameter_changes_apply(harness):
+    h = harness(dict(BASE, drive_frequency=0.5))
+    h.advance(5)
+    results = _set_params(h, drive_frequency=1)             # an integer, as ros2 param set
+    assert results[0].successful, results[0].reason
+    assert h.sim.stepper.requested_frequency == 1.0
+    assert h.sim.node.get_parameter("drive_frequency").value == 1.0
+    (result,) = _set_params(h, m1=0.25)
+    assert result.successful, result.reason
+    assert h.sim.stepper.model.m1 == M1                      # waits for the boundary
+    h.advance(20)                                            # past t = 2 s
+    assert h.sim.stepper.model.m1 == 0.25
+    (result,) = _set_params(h, fluid="power")                # beta unset: refused
+    assert not result.successful and "beta" in result.reason
+    (result,) = _set_params(h, publish_rate=20.0)
+    assert result.successful
+    t0 = h.sim.sim_time_ns
+    h.advance(4)
+    assert h.sim.sim_time_ns - t0 == 4 * 50_000_000
+
+
+def test_reset_service(harness):
+    from std_srvs.srv import Trigger
+
+    h = harness(dict(BASE, drive_frequency=0.5))
+    h.advance(1 + 50)                                        # to t = 5 s
+    wait_for(lambda: len(h.cycles) >= 2, 10.0, spin=h.spin, message="2 cycle messages")
+    first = h.cycles[0].vector.x
+    response = h.call(Trigger, "reset", Trigger.Request())
+    assert response.success and "reset" in response.message
+    state = h.sim.stepper.state()
+    assert state.position[0] == 0.0 and state.velocity[0] == 0.0 and state.shape[0] == 0.0
+    assert h.sim.stepper.cycle_start_time == pytest.approx(5.0)
+    h.advance(21)                                            # to t = 7.1 s
+    wait_for(lambda: len(h.cycles) >= 3, 10.0, spin=h.spin, message="a cycle after reset")
+    after = h.cycles[2]
+    assert stamp(after.header.stamp) == pytest.approx(5.0)
+    assert after.vector.x == first                           # the same cycle from rest
+    odom_after = [o for o in h.odom if stamp(o.header.stamp) > 5.0]
+    assert abs(odom_after[0].pose.pose.position.x) < abs(first)
+
+
+def test_pause_and_resume(harness):
+    from std_srvs.srv import SetBool
+
+    h = harness(dict(BASE, drive_frequency=0.5, real_time_factor=5.0), autostart=True)
+    wait_for(lambda: h.sim.sim_time_ns > 200_000_000, 10.0, spin=h.spin,
+             message="the simulation to run")
+    response = h.call(SetBool, "pause", SetBool.Request(data=True))
+    assert response.success and h.sim.paused
+    frozen = h.sim.sim_time_ns
+    h.spin_for(0.3)
+    assert h.sim.sim_time_ns == frozen
+    response = h.call(SetBool, "pause", SetBool.Request(data=False))
+    assert response.success and not h.sim.paused
+    wait_for(lambda: h.sim.sim_time_ns > frozen, 10.0, spin=h.spin,
+             message="the simulation to resume")
+    # resuming does not jump: the clock restarts from where it stopped
+    assert h.sim.sim_time_ns - frozen < 2 * NS(1.0)
+
+
+def test_runtime_real_time_factor_and_clock_switch(harness):
+    from rclpy.parameter import Parameter
+
+    h = harness(dict(BASE, drive_frequency=1.0, real_time_factor=0.0), autostart=True)
+    wait_for(lambda: h.sim.sim_time_ns > NS(20.0), 10.0, spin=h.spin,
+             message="the simulation to run as fast as possible")
+    (result,) = h.sim.node.set_parameters([Parameter("real_time_factor", value=2.0)])
+    assert result.successful
+    assert h.sim._timer.timer_period_ns > 0
+    start = h.sim.sim_time_ns
+    wait_for(lambda: h.sim.sim_time_ns > start, 10.0, spin=h.spin, message="paced samples")
+    h.spin_for(0.5)
+    assert h.sim.sim_time_ns - start < NS(3.0)              # about 1 s of simulation
+    (result,) = h.sim.node.set_parameters([Parameter("publish_clock", value=False)])
+    assert result.successful and h.sim._clock_pub is None
+    off = h.sim.sim_time_ns / 1e9
+    h.spin_for(0.3)                      # messages in flight may still arrive, none later
+    assert h.sim.sim_time_ns / 1e9 > off + 0.2
+    assert max(s for _, s in h.clock) <= off + 1e-9
+    (result,) = h.sim.node.set_parameters([Parameter("publish_clock", value=True)])
+    wait_for(lambda: h.clock[-1][1] > off + 0.2, 10.0, spin=h.spin, message="/clock again")
+
+
+def NS(seconds):   # noqa: N802 - reads as a unit
+    return round(seconds * 1e9)
+
+
+def test_same_states_whatever_the_real_time_factor(harness):
+    """Runs at rtf 0 and 10 publish exactly the states of one offline stepper run.
+
+    The rtf-0 run floods its listener, which keeps only part of it; every message received
+    from either run must be the reference stepper's value at that stamp, bit for bit (the
+    stepper itself does not depend on how it is sampled: test_stepper.py).
+    """
+    import numpy as np
+
+    from swimmer_sim.physics import Inchworm, make_drag
+    from swimmer_sim.physics.stepper import SwimmerStepper
+
+    params = dict(BASE, drive_frequency=1.0, publish_rate=20.0)
+    fast = harness(dict(params, real_time_factor=0.0), autostart=True, namespace="fast")
+    paced = harness(dict(params, real_time_factor=10.0), autostart=True, namespace="paced")
+    runs = (fast, paced)
+    wait_for(lambda: len(paced.cycles) >= 4 and fast.cycles and len(fast.odom) > 10, 20.0,
+             spin=lambda t: [h.spin(t / 2) for h in runs], message="cycles from both runs")
+    received = [(o.header.stamp.sec * 10**9 + o.header.stamp.nanosec, o.pose.pose.position.x,
+                 o.twist.twist.linear.x) for h in runs for o in h.odom]
+    cycles = [(c.header.stamp.sec * 10**9 + c.header.stamp.nanosec, c.vector.x, c.vector.y,
+               c.vector.z) for h in runs for c in h.cycles]
+    step = 50_000_000
+    last = max(ns for ns, *_ in received + cycles) // step + 40
+    ns_grid = np.arange(last + 1, dtype=np.int64) * step
+    reference = SwimmerStepper(Inchworm(make_drag("synovial"), m1=M1), frequency=1.0)
+    samples, ref_cycles = reference.advance(ns_grid.astype(float) * 1e-9)
+    by_start = {round(c.start_time * 1e9): (c.displacement, c.period, c.mean_speed)
+                for c in ref_cycles}
+    assert paced.cycles[0].header.stamp.sec == 0
+    for ns, *values in cycles:
+        assert tuple(values) == by_start[ns], ns                # bit for bit
+    for ns, x, v in received:
+        k = ns // step
+        assert ns == k * step
+        assert (x, v) == (samples.position[k], samples.velocity[k]), ns
+
+
+@pytest.mark.parametrize("path", CONFIGS, ids=[p.stem for p in CONFIGS])
+def test_config_files_start_the_node(rclpy_context, path):
+    from swimmer_sim.nodes.sim_node import SimNode
+
+    values = yaml.safe_load(path.read_text())["/**"]["ros__parameters"]
+    sim = SimNode(context=rclpy_context, autostart=False,
+                  cli_args=["--ros-args", "--params-file", str(path)])
+    try:
+        assert sim.config.fluid == values["fluid"]
+        assert sim.stepper.requested_frequency == values["drive_frequency"]
+        assert sim.node.get_parameter("m1").value == values["m1"]
+        sim.advance_samples(3)
+        assert sim.samples_published == 3
+    finally:
+        sim.destroy()
+    assert {p.stem for p in CONFIGS} >= {"blood_tapered", "blood_large_artery", "synovial",
+                                         "synovial_ha", "airway_mucus", "newtonian", "power"}
+
+
+@pytest.mark.parametrize("text, name", [
+    ("m1: -1.0", "m1"), ("m1: heavy", "m1"), ("fluid: honey", "fluid"),
+    ("fluid: power", "beta"), ("eta_inf: 5.0", "eta_inf"), ("drive_frequency: 200.0",
+                                                            "drive_frequency"),
+    ("publish_rate: 0.0", "publish_rate"), ("n: 1.5", "n"),
+])
+def test_bad_params_file_names_the_parameter(rclpy_context, tmp_path, text, name):
+    from swimmer_sim.nodes.sim_node import SimNode
+    from swimmer_sim.nodes.swimmer_params import ParameterError
+
+    path = tmp_path / "bad.yaml"
+    path.write_text("/**:\n  ros__parameters:\n    fluid: synovial\n    " + text + "\n")
+    with pytest.raises(ParameterError) as info:
+        SimNode(context=rclpy_context, autostart=False,
+                cli_args=["--ros-args", "--params-file", str(path)])
+    assert info.value.name == name and f"'{name}'" in str(info.value)
+
+
+def test_params_file_integers_for_doubles_are_accepted(rclpy_context, tmp_path):
+    from swimmer_sim.nodes.sim_node import SimNode
+
+    path = tmp_path / "ints.yaml"
+    path.write_text("/**:\n  ros__parameters:\n    mass_ratio: 10\n    drive_frequency: 1\n")
+    sim = SimNode(context=rclpy_context, autostart=False,
+                  cli_args=["--ros-args", "--params-file", str(path)])
+    try:
+        value = sim.node.get_parameter("mass_ratio").value
+        assert value == 10.0 and isinstance(value, float)
+        assert sim.stepper.requested_frequency == 1.0
+    finally:
+        sim.destroy()
+
+
+# ---------------------------------------------------------------- subprocesses
+def _start(ros_env, *args):
+    return subprocess.Popen([str(SIM_NODE), "--ros-args", *args], env=ros_env,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def _stop(proc):
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGINT)
+        try:
+            proc.wait(timeout=15)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait(timeout=5)
+    out, err = proc.communicate(timeout=5)
+    return proc.returncode, out + err
+
+
+def test_console_script_runs_commands_and_refuses_bad_ones(rclpy_context, ros_env):
+    import rclpy
+    from geometry_msgs.msg import Vector3Stamped
+    from rclpy.executors import SingleThreadedExecutor
+    from std_msgs.msg import Float64
+
+    proc = _start(ros_env, "--params-file", str(ROOT / "config" / "synovial.yaml"),
+                  "-p", "real_time_factor:=0.0", "-p", "drive_frequency:=0.0",
+                  "-p", "publish_rate:=20.0")
+    node = rclpy.create_node("probe", context=rclpy_context)
+    executor = SingleThreadedExecutor(context=rclpy_context)
+    executor.add_node(node)
+    spin = lambda t: executor.spin_once(timeout_sec=t)  # noqa: E731
+    try:
+        cycles = []
+        node.create_subscription(Vector3Stamped, "cycle", cycles.append, 100)
+        pub = node.create_publisher(Float64, "drive_frequency", 10)
+        wait_for(lambda: pub.get_subscription_count() > 0 or proc.poll() is not None,
+                 START_TIMEOUT, spin=spin, message="sim_node to subscribe drive_frequency")
+        assert proc.poll() is None, _stop(proc)[1]
+        for bad in (math.nan, -2.0, 1e9):
+            pub.publish(Float64(data=bad))
+        period = 2.0
+        pub.publish(Float64(data=1.0 / period))
+        wait_for(lambda: len(cycles) >= 4, 60.0, spin=spin, message="4 cycles from sim_node")
+        net = orbit_net(period)
+        assert cycles[3].vector.y == pytest.approx(period)
+        assert cycles[3].vector.x == pytest.approx(net, rel=1e-6)
+    finally:
+        executor.shutdown(timeout_sec=1.0)
+        node.destroy_node()
+        code, output = _stop(proc)
+    assert code == 0, output
+    assert "refused drive frequency nan" in output
+    assert "refused drive frequency -2.0" in output and "refused drive frequency 1000000000.0" \
+        in output
+
+
+def test_clock_advances_at_real_time_factor(rclpy_context, ros_env):
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from rosgraph_msgs.msg import Clock
+
+    rtf = 4.0
+    proc = _start(ros_env, "-p", f"real_time_factor:={rtf}", "-p", "publish_rate:=50.0",
+                  "-p", "drive_frequency:=0.5", "-p", "publish_clock:=true")
+    node = rclpy.create_node("clock_probe", context=rclpy_context)
+    executor = SingleThreadedExecutor(context=rclpy_context)
+    executor.add_node(node)
+    spin = lambda t: executor.spin_once(timeout_sec=t)  # noqa: E731
+    ticks = []
+    try:
+        node.create_subscription(
+            Clock, "/clock", lambda m: ticks.append((time.monotonic(), stamp(m.clock))), 100)
+        wait_for(lambda: len(ticks) > 0 or proc.poll() is not None, START_TIMEOUT, spin=spin,
+                 message="the first /clock message")
+        assert proc.poll() is None, _stop(proc)[1]
+        first = len(ticks)
+        wait_for(lambda: ticks[-1][0] - ticks[first - 1][0] >= 2.0, 10.0, spin=spin,
+                 message="2 s of /clock")
+    finally:
+        executor.shutdown(timeout_sec=1.0)
+        node.destroy_node()
+        code, output = _stop(proc)
+    assert code == 0, output
+    (w0, s0), (w1, s1) = ticks[first - 1], ticks[-1]
+    assert (s1 - s0) / (w1 - w0) == pytest.approx(rtf, rel=0.1)
+    stamps = [s for _, s in ticks]
+    assert stamps == sorted(stamps)
+    assert all(b - a == pytest.approx(0.02, abs=1e-9)
+               for a, b in zip(stamps, stamps[1:], strict=False))
+
+
+def test_console_script_bad_parameter_stops_start_up(ros_env):
+    proc = _start(ros_env, "-p", "contraction_ratio:=-0.2")
+    try:
+        code = proc.wait(timeout=START_TIMEOUT)
+    finally:
+        code, output = _stop(proc)
+    assert code != 0
+    assert "contraction_ratio" in output

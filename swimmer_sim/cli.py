@@ -54,7 +54,15 @@ def main(argv=None) -> int:
         return 2
     except KeyboardInterrupt:
         return 130
+    except BrokenPipeError:
+        # The reader (e.g. `| head`) went away: stop quietly, as Unix tools do.
+        sys.stderr.close()
+        return 0
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    # Through the package module, so that ArgumentError is the class the commands raise
+    # (run as `python -m`, this file is also imported a second time as swimmer_sim.cli).
+    from swimmer_sim.cli import main as package_main
+
+    sys.exit(package_main())

@@ -365,8 +365,8 @@ def periodic(kind, dp, mu1, mu2, m1, m2, period, amplitude, ratio, rtol, stiff, 
     """
     tol = 1e-3 * rtol * vfloor
     v0 = v_guess
-    no_grid = np.empty(0)
-    grid = no_grid
+    grid = np.empty(0)
+    previous = math.inf
     best = math.inf
     for it in range(1, max_iter + 1):
         v1, x1, dv1, dx1, _, _, table = integrate(
@@ -374,16 +374,24 @@ def periodic(kind, dp, mu1, mu2, m1, m2, period, amplitude, ratio, rtol, stiff, 
             rtol, vfloor, xfloor, amplitude, stiff, True, grid.size == 0, grid)
         residual = v1 - v0
         correction = -residual / (dv1 - 1.0)
+        if not math.isfinite(correction):
+            break
         if abs(correction) <= tol:
             # Add back the last correction's first-order effect on the displacement.
             return v0 + correction, x1 + dx1 * correction, dv1, it, True
-        noise = 10.0 * (rtol * vfloor + 16 * _EPS * abs(v0))
-        if grid.size == 0 and it > 1 and abs(residual) <= noise:
-            grid = table[:, 0].copy()
-        elif grid.size > 0:
+        if grid.size == 0:
+            noise = 10.0 * (rtol * vfloor + 16 * _EPS * abs(v0))
+            near = abs(residual) <= 100.0 * rtol * (vfloor + abs(v0))
+            if it > 1 and (abs(residual) <= noise
+                           or (near and abs(correction) >= 0.5 * previous)):
+                # At the noise level of the adaptive steps (or near it and no longer gaining):
+                # freeze the step grid of this cycle, which started close to the fixed point.
+                grid = table[:, 0].copy()
+        else:
             # On the frozen grid the map is smooth: stop once Newton stops gaining.
             if abs(correction) >= 0.5 * best:
                 return v0 + correction, x1 + dx1 * correction, dv1, it, True
             best = abs(correction)
+        previous = abs(correction)
         v0 += correction
     return v0, math.nan, math.nan, max_iter, False

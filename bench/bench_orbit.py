@@ -4,8 +4,8 @@ For m1 = 2^-12 .. 2^4 kg and three fluids (power law 0.5 and 2 at T = 1 s, synov
 T = lambda) it prints, per mass, the wall time of both methods, ``ratio <N>x`` (how many times
 cheaper per orbit this project's batched solver is), and both errors of the net displacement
 per cycle against a tight-tolerance orbit (rtol 1e-13). Targets: >= 100x cheaper at >= 1000x
-smaller error. periodic_orbit solves each fluid's whole mass grid in one batched call (the time
-per orbit is that call's time over the number of masses).
+smaller error. Each mass is timed on its own; the time per orbit of one batched call over the
+whole mass grid is printed too.
 
     .venv/bin/python bench/bench_orbit.py [--quick] [--rtol 1e-6]
 """
@@ -61,8 +61,13 @@ def main(argv=None):
         reference = periodic_orbit(batch, gait, rtol=1e-13).net_displacement_per_cycle
         start = time.perf_counter()
         ours = periodic_orbit(batch, gait, rtol=args.rtol).net_displacement_per_cycle
-        ours_per_orbit = (time.perf_counter() - start) / masses.size
+        batch_per_orbit = (time.perf_counter() - start) / masses.size
+        print(f"{label}: batched periodic_orbit over {masses.size} masses: "
+              f"{batch_per_orbit * 1e3:.2f} ms per orbit")
         for i, exponent in enumerate(exponents):
+            start = time.perf_counter()
+            periodic_orbit(Inchworm(drag, m1=masses[i]), gait, rtol=args.rtol)
+            ours_per_orbit = time.perf_counter() - start
             start = time.perf_counter()
             paper = paper_method(Inchworm(drag, m1=masses[i]), gait)
             paper_time = time.perf_counter() - start
@@ -73,7 +78,7 @@ def main(argv=None):
             ratios.append(ratio)
             error_ratios.append(error_ratio)
             print(f"{label:18s} m1=2^{exponent:+d}: RK45x10 {paper_time:8.4f} s err {paper_err:.2e}"
-                  f" | periodic_orbit {ours_per_orbit:8.5f} s/orbit err {ours_err:.2e}"
+                  f" | periodic_orbit {ours_per_orbit:8.5f} s err {ours_err:.2e}"
                   f" | ratio {ratio:.0f}x, error {error_ratio:.1e}x smaller", flush=True)
     ratios, error_ratios = np.array(ratios), np.array(error_ratios)
     print(f"summary: ratio {np.median(ratios):.0f}x median (min {ratios.min():.0f}x) cheaper per "

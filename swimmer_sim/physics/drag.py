@@ -16,7 +16,7 @@ Following the paper, the Carreau-Yasuda law uses the body speed itself as the sh
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -56,6 +56,11 @@ class DragLaw:
     def parameter_array(self) -> np.ndarray:
         """The law's parameters as an array of shape (..., 5) for the compiled kernels."""
         raise NotImplementedError
+
+    def map_parameters(self, fn) -> DragLaw:
+        """The same law with ``fn`` applied to each array-valued parameter (e.g. to pick one
+        element of a batch, or to add an axis)."""
+        return self
 
     def eta(self, v):
         """Drag function eta(v), dimensionless multiplier of mu; ``v`` in m/s."""
@@ -122,6 +127,9 @@ class PowerLaw(DragLaw):
         beta = np.asarray(self.beta)
         return np.stack([beta, *[np.zeros_like(beta)] * 4], axis=-1)
 
+    def map_parameters(self, fn) -> PowerLaw:
+        return PowerLaw(fn(self.beta))
+
     def eta(self, v):
         v = np.asarray(v, dtype=float)
         return np.copysign(np.abs(v) ** self.beta, v)
@@ -175,6 +183,10 @@ class CarreauYasuda(DragLaw):
     def parameter_array(self) -> np.ndarray:
         return np.stack(np.broadcast_arrays(self.eta0, self.eta_inf, self.lam, self.a, self.n),
                         axis=-1)
+
+    def map_parameters(self, fn) -> CarreauYasuda:
+        return replace(self, eta0=fn(self.eta0), eta_inf=fn(self.eta_inf), lam=fn(self.lam),
+                       a=fn(self.a), n=fn(self.n))
 
     def __post_init__(self):
         eta0 = _positive("eta0", self.eta0)

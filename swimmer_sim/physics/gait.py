@@ -16,6 +16,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ._validation import checked_array
+
 __all__ = ["ReciprocalGait", "smoothstep5"]
 
 
@@ -27,16 +29,6 @@ def smoothstep5(u):
     ds = 30.0 * u2 * (1.0 - u) ** 2
     dds = 60.0 * u * (1.0 - u) * (1.0 - 2.0 * u)
     return s, ds, dds
-
-
-def _checked(name, value, *, lower=0.0, strict=True):
-    arr = np.asarray(value, dtype=float)
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name} must be finite, got {value!r}")
-    bad = arr <= lower if strict else arr < lower
-    if np.any(bad):
-        raise ValueError(f"{name} must be {'>' if strict else '>='} {lower}, got {value!r}")
-    return arr
 
 
 @dataclass(frozen=True)
@@ -59,10 +51,14 @@ class ReciprocalGait:
     contraction_ratio: np.ndarray | float = 0.2
 
     def __post_init__(self):
-        object.__setattr__(self, "period", _checked("period", self.period))
-        object.__setattr__(self, "amplitude", _checked("amplitude", self.amplitude))
+        object.__setattr__(self, "period", checked_array("period", self.period))
+        object.__setattr__(self, "amplitude", checked_array("amplitude", self.amplitude))
         object.__setattr__(self, "contraction_ratio",
-                           _checked("contraction_ratio", self.contraction_ratio))
+                           checked_array("contraction_ratio", self.contraction_ratio))
+
+    def map_parameters(self, fn) -> ReciprocalGait:
+        """The same gait with ``fn`` applied to each array-valued parameter."""
+        return ReciprocalGait(fn(self.period), fn(self.amplitude), fn(self.contraction_ratio))
 
     @property
     def frequency(self):

@@ -16,22 +16,14 @@ Positive x points from body 2 towards body 1.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
+from ._validation import checked_array
 from .drag import DragLaw
 
 __all__ = ["Inchworm"]
-
-
-def _checked(name, value):
-    arr = np.asarray(value, dtype=float)
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name} must be finite, got {value!r}")
-    if np.any(arr <= 0):
-        raise ValueError(f"{name} must be > 0, got {value!r}")
-    return arr
 
 
 @dataclass(frozen=True)
@@ -58,7 +50,15 @@ class Inchworm:
         if not isinstance(self.drag, DragLaw):
             raise TypeError(f"drag must be a DragLaw, got {type(self.drag).__name__}")
         for name in ("m1", "mass_ratio", "mu1", "drag_ratio"):
-            object.__setattr__(self, name, _checked(name, getattr(self, name)))
+            object.__setattr__(self, name, checked_array(name, getattr(self, name)))
+
+    def map_parameters(self, fn) -> Inchworm:
+        """The same swimmer with ``fn`` applied to every array-valued parameter, the drag
+        law's included (e.g. ``lambda a: np.broadcast_to(a, shape)[index]`` picks one swimmer
+        of a batch)."""
+        return replace(self, drag=self.drag.map_parameters(fn), m1=fn(self.m1),
+                       mass_ratio=fn(self.mass_ratio), mu1=fn(self.mu1),
+                       drag_ratio=fn(self.drag_ratio))
 
     @property
     def m2(self):

@@ -56,7 +56,8 @@ def zero_re_net_displacement(model: Inchworm, gait: ReciprocalGait, *, rtol=1e-1
     (relative to the stroke's own displacement scale). Parameters broadcast to a batch.
     """
     shape, _, _ = flatten_batch(model, gait)
-    batched = _with_trailing_axis(model, shape)
+    # A trailing axis on every parameter broadcasts the model over the quadrature nodes.
+    batched = model.map_parameters(lambda value: np.broadcast_to(value, shape)[..., None])
     t_e = np.broadcast_to(gait.expansion_time, shape)[..., None]
     t_c = np.broadcast_to(gait.contraction_time, shape)[..., None]
     amp = np.broadcast_to(gait.amplitude, shape)[..., None]
@@ -82,22 +83,3 @@ def _composite_gauss_legendre(panels, nodes=32):
     half = 0.5 * np.diff(edges)
     u = (edges[:-1, None] + half[:, None] * (base_nodes[None, :] + 1.0)).ravel()
     return u, (half[:, None] * base_weights[None, :]).ravel()
-
-
-def _with_trailing_axis(model: Inchworm, shape) -> Inchworm:
-    """The model broadcast to ``shape`` plus a trailing axis, to broadcast over quadrature."""
-    from dataclasses import replace
-
-    from .drag import CarreauYasuda, PowerLaw
-
-    def add_axis(value):
-        return np.broadcast_to(value, shape)[..., None]
-
-    drag = model.drag
-    if isinstance(drag, PowerLaw):
-        drag = PowerLaw(add_axis(drag.beta))
-    elif isinstance(drag, CarreauYasuda):
-        drag = replace(drag, eta0=add_axis(drag.eta0), eta_inf=add_axis(drag.eta_inf),
-                       lam=add_axis(drag.lam), a=add_axis(drag.a), n=add_axis(drag.n))
-    return replace(model, drag=drag, m1=add_axis(model.m1), mass_ratio=add_axis(model.mass_ratio),
-                   mu1=add_axis(model.mu1), drag_ratio=add_axis(model.drag_ratio))

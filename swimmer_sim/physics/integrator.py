@@ -106,7 +106,7 @@ def error_floors(model: Inchworm, gait: ReciprocalGait):
     ``error_floor_factor(Re) A``; where Re < 1 it is raised to the zero-Re net displacement per
     cycle when that is larger (a Carreau-Yasuda fluid): the departure from the zero-Re motion
     then only has to be resolved relative to the net displacement it corrects, not relative to
-    its own O(Re) size.
+    its own O(Re) size, and the velocity floor to that over the period.
     """
     from .motility import zero_re_net_displacement
 
@@ -118,6 +118,8 @@ def error_floors(model: Inchworm, gait: ReciprocalGait):
         zero_re_net = np.abs(zero_re_net_displacement(model, gait, rtol=1e-6))
         xfloor = np.where(reynolds < 1, np.maximum(xfloor, np.minimum(gait.amplitude, zero_re_net)),
                           xfloor)
+        # A velocity error e shifts the position by at most e T over a cycle.
+        vfloor = np.maximum(vfloor, xfloor / gait.period)
     return vfloor, xfloor
 
 

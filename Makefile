@@ -29,7 +29,7 @@ lint: $(STAMP)
 	$(PY) -m ruff check swimmer_sim test bench setup.py
 
 figures: $(STAMP)
-	$(PY) -m swimmer_sim.cli figures --out docs/figures
+	$(PY) -m swimmer_sim.cli figures --out docs/figures --results docs/RESULTS.md
 
 clean:
 	rm -rf $(VENV) build install log *.egg-info

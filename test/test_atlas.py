@@ -27,7 +27,6 @@ from swimmer_sim.physics.atlas import (
     net_displacement,
     refine_sign_change,
     sign_changes,
-    solve_orbits,
     sweep,
 )
 
@@ -169,17 +168,6 @@ def test_sweep_grid_matches_single_orbits():
     whole = sweep(model, freqs, m1, {"contraction_ratio": 0.2})
     assert np.array_equal(whole.net_displacement_per_cycle, sw.net_displacement_per_cycle)
     assert np.array_equal(whole.reynolds, sw.reynolds)
-
-
-def test_solve_orbits_recovers_where_newton_stalls():
-    """beta = 2 orbits whose shooting may not terminate at rtol 1e-11 still get solved, and
-    agree with a looser direct solve."""
-    m1 = 2.0 ** np.array([-6.0, -5.0])
-    model = Inchworm(PowerLaw(2.0), m1=m1)
-    orbit = solve_orbits(model, ReciprocalGait(1.0))
-    loose = periodic_orbit(model, ReciprocalGait(1.0), rtol=1e-9)
-    assert np.allclose(orbit.net_displacement_per_cycle, loose.net_displacement_per_cycle,
-                       rtol=1e-6)
 
 
 # --- command line -----------------------------------------------------------------------------

@@ -25,7 +25,7 @@ from swimmer_sim.physics import (
     zero_re_net_displacement,
     zero_re_velocity,
 )
-from swimmer_sim.physics.atlas import direction_of, sign_changes, solve_orbits
+from swimmer_sim.physics.atlas import direction_of, sign_changes
 
 SETUP = cl.Setup()
 EXPONENTS = np.arange(-20, 5, 2)  # m1 = 2^n kg
@@ -269,6 +269,6 @@ def test_periodic_orbit_is_attracting(power, carreau):
 def test_from_rest_runs_settle_on_the_orbit_at_small_mass(power):
     model = SETUP.model(PowerLaw(2.0), 2.0**-8)
     d = cl.from_rest_displacements(model, SETUP.gait(1.0), 6)
-    orbit = solve_orbits(model, SETUP.gait(1.0))
+    orbit = periodic_orbit(model, SETUP.gait(1.0))
     assert d[-1] == pytest.approx(float(orbit.net_displacement_per_cycle), rel=1e-6)
     assert math.copysign(1, d[0]) != math.copysign(1, d[-1])  # the first cycle goes backward

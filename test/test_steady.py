@@ -156,6 +156,15 @@ def test_reynolds_number_definition_for_linear_drag():
     assert float(effective_reynolds(model, ReciprocalGait(2.0))) == pytest.approx(5.5 / 1.1 / 2.0)
 
 
+def test_shooting_terminates_where_the_residual_sits_above_the_noise_estimate():
+    """Regression: power law 2 at m1 = 2^-6, 2^-5 kg (v0 ~ 3 m/s) once stalled at rtol 1e-11."""
+    model = Inchworm(PowerLaw(2.0), m1=2.0 ** np.array([-6.0, -5.0]))
+    tight = periodic_orbit(model, ReciprocalGait(1.0), rtol=1e-11)
+    loose = periodic_orbit(model, ReciprocalGait(1.0), rtol=1e-9)
+    np.testing.assert_allclose(tight.net_displacement_per_cycle,
+                               loose.net_displacement_per_cycle, rtol=1e-7)
+
+
 def test_bad_tolerance_is_refused():
     with pytest.raises(ValueError):
         periodic_orbit(Inchworm(Linear(), m1=1.0), ReciprocalGait(1.0), rtol=0.0)

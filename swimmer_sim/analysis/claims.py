@@ -33,6 +33,7 @@ from ..physics import (
     hermite_interpolate,
     integrate_cycles,
     integrate_segment,
+    periodic_orbit,
     preset,
     zero_re_net_displacement,
     zero_re_velocity,
@@ -43,7 +44,6 @@ from ..physics.atlas import (
     direction_of,
     refine_sign_change,
     sign_changes,
-    solve_orbits,
     sweep,
 )
 
@@ -157,7 +157,7 @@ def orbit_loop(model: Inchworm, gait: ReciprocalGait, *, samples: int = 400,
     Returns a dict of arrays ``t`` (s), ``v`` (m/s), ``rdot`` (m/s), ``v_zero_re`` (m/s), and
     the scalars ``reynolds`` and ``net`` (m).
     """
-    orbit = solve_orbits(model, gait, rtol=rtol)
+    orbit = periodic_orbit(model, gait, rtol=rtol)
     sol = integrate_segment(model, cycle_segment(gait), float(orbit.v0), 0.0, rtol=rtol,
                             dense=True)
     phase = np.linspace(0.0, 1.0, samples)
@@ -393,7 +393,7 @@ def _mass_reversals(model: Inchworm, gait: ReciprocalGait, m1, net, setup: Setup
     for i in sign_changes(net, setup.zero_tol):
         if refine:
             def fn(m, gait=gait):
-                return float(solve_orbits(replace(model, m1=m), gait,
+                return float(periodic_orbit(replace(model, m1=m), gait,
                                           rtol=setup.rtol).net_displacement_per_cycle)
             root = refine_sign_change(fn, m1[i], m1[i + 1], log=True, xtol=1e-5,
                                       fa=net[i], fb=net[i + 1])
@@ -457,9 +457,9 @@ def check_symmetric_gait(setup: Setup, drags: dict[str, DragLaw], exponents, *,
     m1 = 2.0 ** np.asarray(exponents, dtype=float)
     rows = {}
     for name, drag in drags.items():
-        sym = solve_orbits(setup.model(drag, m1), setup.gait(period, contraction_ratio=1.0),
+        sym = periodic_orbit(setup.model(drag, m1), setup.gait(period, contraction_ratio=1.0),
                            rtol=setup.rtol).net_displacement_per_cycle
-        asym = solve_orbits(setup.model(drag, m1), setup.gait(period),
+        asym = periodic_orbit(setup.model(drag, m1), setup.gait(period),
                             rtol=setup.rtol).net_displacement_per_cycle
         rows[name] = dict(max_abs_symmetric=float(np.max(np.abs(sym))),
                           max_abs_asymmetric=float(np.max(np.abs(asym))))
@@ -538,8 +538,8 @@ def compute_data(setup: Setup | None = None, *, fast: bool = False,
     # Tolerance sensitivity of the beta = 2 orbits (the reversal question).
     m1 = 2.0 ** np.asarray(cfg["tolerance_exponents"], dtype=float)
     model = setup.model(PowerLaw(2.0), m1)
-    loose = solve_orbits(model, gait, rtol=1e-9).net_displacement_per_cycle
-    tight = solve_orbits(model, gait, rtol=setup.rtol).net_displacement_per_cycle
+    loose = periodic_orbit(model, gait, rtol=1e-9).net_displacement_per_cycle
+    tight = periodic_orbit(model, gait, rtol=setup.rtol).net_displacement_per_cycle
     if progress is not None:
         progress(m1.size)
     tolerance = dict(beta=2.0, m1=m1.tolist(), rtol_loose=1e-9, rtol=setup.rtol,

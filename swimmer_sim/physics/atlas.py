@@ -5,9 +5,6 @@ fluid, the mass and, in a Carreau-Yasuda fluid, the drive frequency (paper, sec.
 Carreau-Yasuda Fluid": "the direction of motion can be switched by changing speeds"). This
 module tabulates that dependence:
 
-* :func:`solve_orbits`: :func:`~swimmer_sim.physics.steady.periodic_orbit` for a batch, made
-  robust: an element whose Newton shooting does not terminate is solved again on its own with
-  other tolerances (see the function's notes).
 * :func:`net_displacement`: net displacement per cycle at given drive frequencies.
 * :func:`sweep` / :func:`sweep_fluids`: the grid frequency x mass (x fluid) as a :class:`Sweep`.
 * :func:`direction_map`: for one swimmer, the frequency bands that move it forward and backward,
@@ -36,12 +33,10 @@ from dataclasses import dataclass, replace
 import numpy as np
 from scipy import optimize
 
-from .drag import CarreauYasuda, DragLaw, PowerLaw
+from .drag import DragLaw
 from .gait import ReciprocalGait
 from .inchworm import Inchworm
-from .integrator import cycle_segment, integrate_segment
 from .motility import zero_re_net_displacement
-from .reynolds import effective_reynolds
 from .steady import PeriodicOrbit, periodic_orbit
 
 __all__ = [
@@ -50,7 +45,6 @@ __all__ = [
     "BestFrequency",
     "DirectionMap",
     "Sweep",
-    "solve_orbits",
     "net_displacement",
     "sweep",
     "sweep_fluids",
@@ -63,128 +57,6 @@ __all__ = [
 
 #: Net displacements per cycle up to this fraction of the stroke amplitude count as no motion.
 DEFAULT_ZERO_TOL = 1e-9
-
-# Relative tolerances tried, in order, for an orbit whose Newton shooting fails to terminate.
-_RTOL_LADDER = (1.0, 3.0, 10.0, 0.3, 100.0)
-
-
-# --------------------------------------------------------------------------------------------
-# Periodic orbits in batches
-
-
-def _element(model: Inchworm, gait: ReciprocalGait, shape, index):
-    """Scalar model and gait of element ``index`` of the broadcast batch ``shape``."""
-
-    def pick(value):
-        return float(np.broadcast_to(np.asarray(value, dtype=float), shape)[index])
-
-    drag = model.drag
-    if isinstance(drag, PowerLaw):
-        drag = PowerLaw(pick(drag.beta))
-    elif isinstance(drag, CarreauYasuda):
-        drag = replace(drag, eta0=pick(drag.eta0), eta_inf=pick(drag.eta_inf),
-                       lam=pick(drag.lam), a=pick(drag.a), n=pick(drag.n))
-    element_model = replace(model, drag=drag, m1=pick(model.m1),
-                            mass_ratio=pick(model.mass_ratio), mu1=pick(model.mu1),
-                            drag_ratio=pick(model.drag_ratio))
-    element_gait = ReciprocalGait(pick(gait.period), pick(gait.amplitude),
-                                  pick(gait.contraction_ratio))
-    return element_model, element_gait
-
-
-def _batch_shape(model: Inchworm, gait: ReciprocalGait):
-    params = model.drag.parameter_array()
-    return np.broadcast_shapes(params.shape[:-1], *[np.shape(v) for v in (
-        model.m1, model.mass_ratio, model.mu1, model.drag_ratio,
-        gait.period, gait.amplitude, gait.contraction_ratio)])
-
-
-def _newton_fallback(model: Inchworm, gait: ReciprocalGait, rtol: float, max_iter: int = 60):
-    """Newton shooting on the cycle map with a termination test scaled by |v0|.
-
-    Returns (v0, net, cycle_map_slope, iterations) or None.
-    """
-    segment = cycle_segment(gait)
-    reynolds = float(effective_reynolds(model, gait))
-    factor = max(1e-6, min(1.0, reynolds, 1.0 / reynolds))  # the departure's relative size
-    vfloor = factor * float(gait.amplitude) / float(gait.period)
-    v0 = 0.0
-    for iteration in range(1, max_iter + 1):
-        sol = integrate_segment(model, segment, v0, 0.0, rtol=rtol, sensitivity=True)
-        v1, x1 = float(sol.com_velocity), float(sol.com_displacement)
-        slope, dx = float(sol.velocity_sensitivity), float(sol.displacement_sensitivity)
-        correction = -(v1 - v0) / (slope - 1.0)
-        if not math.isfinite(correction):
-            return None
-        if abs(correction) <= 100.0 * rtol * (vfloor + abs(v0)):
-            return v0 + correction, x1 + dx * correction, slope, iteration
-        v0 += correction
-    return None
-
-
-def _solve_one(model: Inchworm, gait: ReciprocalGait, rtol: float):
-    for multiple in _RTOL_LADDER:
-        tol = min(rtol * multiple, 1e-6)
-        try:
-            orbit = periodic_orbit(model, gait, rtol=tol)
-        except (RuntimeError, FloatingPointError):
-            continue
-        return (float(orbit.v0), float(orbit.net_displacement_per_cycle),
-                float(orbit.cycle_map_slope), int(orbit.iterations))
-    result = _newton_fallback(model, gait, rtol)
-    if result is None:
-        raise RuntimeError(f"solve_orbits: no periodic orbit found (m1 = {float(model.m1)} kg, "
-                           f"period = {float(gait.period)} s, drag {model.drag.describe()})")
-    return result
-
-
-def solve_orbits(model: Inchworm, gait: ReciprocalGait, *, rtol: float = 1e-11) -> PeriodicOrbit:
-    """Periodic orbits of a batch of swimmers; :func:`periodic_orbit`, robust to stalls.
-
-    Parameters
-    ----------
-    model : Inchworm
-        Any parameter may be an array; it broadcasts with the gait's. The drag law is a
-        :class:`~swimmer_sim.physics.drag.Linear`, :class:`PowerLaw` or :class:`CarreauYasuda`.
-    gait : ReciprocalGait
-    rtol : float
-        Integration tolerance passed to :func:`periodic_orbit`.
-
-    Returns
-    -------
-    PeriodicOrbit
-        Arrays shaped like the broadcast batch.
-
-    Raises
-    ------
-    RuntimeError
-        If some element has no orbit by any of the means below.
-
-    Notes
-    -----
-    The whole batch is first solved by one :func:`periodic_orbit` call. If that raises (its
-    Newton iteration can fail to terminate when the COM velocity at the cycle start is large
-    compared with the velocity error floor, e.g. power laws with beta > 1, where the residual
-    never gets below its noise estimate), each element is solved on its own, with the
-    tolerances ``rtol * (1, 3, 10, 0.3, 100)`` in turn and, as a last resort, a Newton
-    iteration whose stopping test is scaled by |v0|.
-    """
-    try:
-        return periodic_orbit(model, gait, rtol=rtol)
-    except (RuntimeError, FloatingPointError):
-        pass
-    shape = _batch_shape(model, gait)
-    out = np.empty((4, int(np.prod(shape, dtype=int))))
-    for flat_index, index in enumerate(np.ndindex(*shape)):
-        element_model, element_gait = _element(model, gait, shape, index)
-        out[:, flat_index] = _solve_one(element_model, element_gait, rtol)
-    v0, net, slope, iterations = out.reshape(4, *shape)
-    period = np.broadcast_to(gait.period, shape).astype(float)
-    return PeriodicOrbit(v0=v0, net_displacement_per_cycle=net, mean_speed=net / period,
-                         period=period,
-                         reynolds=np.broadcast_to(effective_reynolds(model, gait), shape).copy(),
-                         cycle_map_slope=slope, iterations=int(iterations.max(initial=0)))
-
 
 def _gait(frequencies, gait_kwargs: Mapping | None) -> ReciprocalGait:
     kwargs = dict(gait_kwargs or {})
@@ -224,7 +96,7 @@ def net_displacement(model: Inchworm, frequencies, gait_kwargs: Mapping | None =
     gait = _gait(frequencies, gait_kwargs)
     if zero_re:
         return np.asarray(zero_re_net_displacement(model, gait), dtype=float)
-    return np.asarray(solve_orbits(model, gait, rtol=rtol).net_displacement_per_cycle)
+    return np.asarray(periodic_orbit(model, gait, rtol=rtol).net_displacement_per_cycle)
 
 
 # --------------------------------------------------------------------------------------------
@@ -334,7 +206,7 @@ def sweep(model: Inchworm, frequencies, m1, gait_kwargs: Mapping | None = None, 
         parts = []
         for start in range(0, masses.size, step):
             part = masses[start:start + step]
-            parts.append(solve_orbits(replace(model, m1=part), gait, rtol=rtol))
+            parts.append(periodic_orbit(replace(model, m1=part), gait, rtol=rtol))
             if progress is not None:
                 progress(part.size)
         rows.append(_concat_orbits(parts))

@@ -182,7 +182,9 @@ class SwimmerStepper:
     amplitude : stroke length A, m.
     contraction_ratio : contraction time over expansion time.
     frequency : drive frequency at the start, Hz (0: hold at rest).
-    rtol : local error tolerance of every integration (the offline solver's default 1e-10).
+    rtol : local error tolerance of every integration; 1e-8 keeps each cycle's net displacement
+        within ~1e-8 relative of the offline orbit at 1e-12 (measured for the presets), far
+        inside the 1e-6 agreement sim_node promises, at 2-3x the speed of 1e-10.
     hold_chunk : length of the integration chunks of a hold, s.
     cycle_cache : reuse cycles that start (to within the integrator's error) at the velocity of
         an earlier cycle of the same period (see the module docstring).
@@ -192,7 +194,7 @@ class SwimmerStepper:
     """
 
     def __init__(self, model: Inchworm, amplitude: float = 1.0, contraction_ratio: float = 0.2,
-                 frequency: float = 0.0, *, rtol: float = 1e-10, hold_chunk: float = 1.0,
+                 frequency: float = 0.0, *, rtol: float = 1e-8, hold_chunk: float = 1.0,
                  cycle_cache: bool = True, cache_size: int = 8, start_time: float = 0.0):
         if not 0 < rtol < 1:
             raise ValueError(f"rtol must be in (0, 1), got {rtol}")

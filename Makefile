@@ -11,8 +11,13 @@ venv: $(STAMP)
 
 $(STAMP): requirements.txt setup.py setup.cfg package.xml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	# pip >= 21.3 installs the editable package the PEP 660 way: console scripts in .venv/bin
+	# (an older pip falls back to `setup.py develop`, which follows setup.cfg's ament
+	# script_dir and puts them in .venv/lib/swimmer_sim).
+	$(PY) -m pip install --quiet --disable-pip-version-check pip==26.3
 	$(PY) -m pip install --quiet --disable-pip-version-check -r requirements.txt
 	$(PY) -m pip install --quiet --disable-pip-version-check --no-deps --no-build-isolation -e .
+	test -x $(VENV)/bin/sim_node
 	touch $@
 
 run: $(STAMP)

@@ -1,0 +1,627 @@
+"""End-to-end scenarios: the nodes as subprocesses, recorded to MCAP, asserted on the bag.
+
+Every test starts ``recorder``, ``sim_node`` (and ``steer_node`` for steering) through
+:class:`swimmer_sim.supervisor.Supervisor` (subprocesses of the venv's console scripts, in the
+isolated ROS domain of conftest: unique ROS_DOMAIN_ID, LOCALHOST discovery), drives the
+scenario from an in-process rclpy node, stops everything (the recorder last, with SIGINT),
+then reads the bag with the project's reader (and rosbags) and asserts on what is in it:
+
+1. a steady frequency: the per-cycle displacement matches the offline periodic orbit;
+2. a frequency switch across the flip point reverses the direction within two cycles;
+3. the steering goal sequence is reached in both directions within tolerance;
+4. bad commands (NaN, negative, huge, a 1 kHz burst) are in the bag and changed nothing in
+   the motion; the simulation kept its publish rate;
+5. no message lost: what was published while recording equals what was recorded.
+
+Every wait is bounded; a failing test prints the bag summary (``swimmer-sim bag-info``), the
+per-cycle table and the tails of the node logs.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+import re
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from conftest import wait_for
+
+from swimmer_sim import supervisor as sv
+
+pytestmark = pytest.mark.ros
+
+M1 = 2.0**-8
+FLIP_HZ = 0.3727            # synovial, m1 = 2^-8: forward below, backward above
+START_TIMEOUT = 90.0        # a fresh checkout compiles the numba kernels on first start
+
+
+@pytest.fixture(scope="module", autouse=True)
+def warm_kernels():
+    """Compile (or load from cache) the kernels before the first node starts."""
+    from swimmer_sim.physics import Inchworm, make_drag
+    from swimmer_sim.physics.stepper import SwimmerStepper
+
+    stepper = SwimmerStepper(Inchworm(make_drag("synovial"), m1=M1), frequency=1.0)
+    stepper.advance_to(1.5)
+    stepper.request_frequency(0.0)
+    stepper.advance_to(3.5)
+
+
+def stamp(s) -> float:
+    return s.sec + 1e-9 * s.nanosec
+
+
+def stamp_ns(s) -> int:
+    return s.sec * 1_000_000_000 + s.nanosec
+
+
+def steer_available() -> bool:
+    import importlib.util
+
+    return importlib.util.find_spec("swimmer_sim.nodes.steer_node") is not None
+
+
+needs_steer = pytest.mark.skipif(not steer_available(),
+                                 reason="swimmer_sim.nodes.steer_node is not there yet")
+
+
+# recorder.main catches KeyboardInterrupt and ExternalShutdownException, but rclpy's signal
+# handler can shut the context down between the executor's ok() check and its next wait set,
+# which raises RCLError "the given context is not valid" (exit 1) after the bag is finished.
+KNOWN_SHUTDOWN_RACE = "the given context is not valid"
+
+
+def check_recorder_exit(code, log: str):
+    """The recorder exited cleanly, or by the known shutdown race after finishing its bag."""
+    if code == 0:
+        return
+    if code == 1 and KNOWN_SHUTDOWN_RACE in log and "recorder: wrote" in log:
+        import warnings
+
+        warnings.warn("recorder exited 1 by the rclpy shutdown race (RCLError after SIGINT); "
+                      "the bag was finished", stacklevel=2)
+        return
+    raise AssertionError(f"recorder exited {code}:\n{log}")
+
+
+class SwimmerRun:
+    """Nodes under a Supervisor, a bag, and an in-process rclpy node to drive the scenario."""
+
+    def __init__(self, tmp_path: Path, env: dict, context):
+        import rclpy
+        from geometry_msgs.msg import Vector3Stamped
+        from nav_msgs.msg import Odometry
+        from rclpy.executors import SingleThreadedExecutor
+        from std_msgs.msg import Float64
+
+        from swimmer_sim.scripts._common import command_qos, state_qos
+
+        self.tmp_path = tmp_path
+        self.bag = tmp_path / "bag"
+        self.sup = sv.Supervisor(log_dir=tmp_path / "logs", env=env)
+        self.node = rclpy.create_node("scenario", context=context)
+        self.executor = SingleThreadedExecutor(context=context)
+        self.executor.add_node(self.node)
+        self.cycles: list = []
+        self.odom: list = []
+        self.status: list = []
+        self.node.create_subscription(Vector3Stamped, "/cycle", self.cycles.append, state_qos())
+        self.command_pub = self.node.create_publisher(Float64, "/drive_frequency",
+                                                      command_qos())
+        self.goal_pub = self.node.create_publisher(Float64, "/goal", command_qos())
+        self._odom_sub = None
+        self._odom_type = Odometry
+        self.stopped = False
+
+    # -- starting ---------------------------------------------------------------------------
+    def start(self, sim=None, steer=None, topics=None, record=True):
+        """Recorder (unless ``record`` is False), sim_node with ``sim`` overrides of
+        config/synovial.yaml, steer_node with ``steer`` overrides (if given)."""
+        config = sv.config_file("synovial")
+        if record:
+            extra = {"topics": list(topics)} if topics else {}
+            spec = sv.recorder(self.bag, **extra)
+            spec.start_timeout = START_TIMEOUT
+            self.sup.start(spec)
+        spec = sv.sim_node(config, **{"m1": M1, **(sim or {})})
+        spec.start_timeout = START_TIMEOUT
+        self.sup.start(spec)
+        if steer is not None:
+            spec = sv.steer_node(config, **{"m1": M1, **steer})
+            spec.start_timeout = START_TIMEOUT
+            self.sup.start(spec)
+        self.wait(lambda: self.command_pub.get_subscription_count() > 0, 30.0,
+                  "sim_node to subscribe to drive_frequency")
+
+    def watch_odom(self):
+        if self._odom_sub is None:
+            from swimmer_sim.scripts._common import state_qos
+
+            self._odom_sub = self.node.create_subscription(self._odom_type, "/odom",
+                                                           self.odom.append, state_qos())
+
+    # -- waiting ----------------------------------------------------------------------------
+    def spin(self, seconds=0.01):
+        self.executor.spin_once(timeout_sec=seconds)
+
+    def spin_for(self, seconds):
+        deadline = time.monotonic() + seconds
+        while time.monotonic() < deadline:
+            self.sup.check()
+            self.spin(0.01)
+
+    def wait(self, predicate, timeout, message):
+        def ok():
+            self.sup.check()
+            return predicate()
+
+        wait_for(ok, timeout, spin=self.spin, message=message)
+
+    def wait_cycles(self, n, timeout=60.0, predicate=None):
+        pick = predicate or (lambda c: True)
+        self.wait(lambda: sum(1 for c in self.cycles if pick(c)) >= n, timeout,
+                  f"{n} cycle messages")
+
+    def recorded_counts(self) -> dict[str, int]:
+        from swimmer_sim.recording.reader import open_bag
+
+        if not any(self.bag.glob("*.mcap")):
+            return {}
+        try:
+            with open_bag(self.bag) as bag:
+                return {name: t.message_count for name, t in bag.topics.items()}
+        except (OSError, ValueError):
+            return {}
+
+    def wait_recorded(self, expected: dict[str, int], timeout=30.0):
+        wait_for(lambda: all(self.recorded_counts().get(t, 0) >= n for t, n in expected.items()),
+                 timeout, spin=self.spin, interval=0.1,
+                 message=f"the recorder to write {expected} (has {self.recorded_counts()})")
+
+    # -- commands ---------------------------------------------------------------------------
+    def command(self, value):
+        from std_msgs.msg import Float64
+
+        self.command_pub.publish(Float64(data=float(value)))
+
+    def call(self, srv_type, name, request, timeout=10.0):
+        client = self.node.create_client(srv_type, name)
+        try:
+            self.wait(client.service_is_ready, timeout, f"service {name}")
+            future = client.call_async(request)
+            self.wait(future.done, timeout, f"a response from {name}")
+            return future.result()
+        finally:
+            self.node.destroy_client(client)
+
+    def pause(self, pause=True) -> float:
+        """Pause (or resume) sim_node; the simulation time of its latest published sample."""
+        from std_srvs.srv import SetBool
+
+        response = self.call(SetBool, "/pause", SetBool.Request(data=pause))
+        assert response.success, response.message
+        found = re.search(r"at t = ([-+0-9.eE]+) s", response.message)
+        assert found, response.message
+        return float(found.group(1))
+
+    # -- stopping and reading ---------------------------------------------------------------
+    def stop(self):
+        """Stop every node (recorder last, SIGINT); the recorder must exit cleanly."""
+        if self.stopped:
+            return
+        self.stopped = True
+        codes = self.sup.stop()
+        if "recorder" in codes:
+            check_recorder_exit(codes["recorder"], self.log("recorder"))
+
+    def log(self, name) -> str:
+        try:
+            return self.sup.get(name).log_text()
+        except KeyError:
+            return ""
+
+    def report(self) -> str:
+        """Bag summary, per-cycle table and log tails (printed when a test fails)."""
+        parts = []
+        if (self.bag / "metadata.yaml").exists() or any(self.bag.glob("*.mcap")):
+            from swimmer_sim.analysis.bag_analysis import analyze_bag, format_table
+            from swimmer_sim.commands.bag_info import info_text
+
+            try:
+                parts.append("bag summary (swimmer-sim bag-info):\n" + info_text(self.bag))
+                parts.append("cycles:\n" + format_table(analyze_bag(self.bag, predict=False)))
+            except Exception as exc:  # noqa: BLE001 - a report must not hide the failure
+                parts.append(f"(bag unreadable: {type(exc).__name__}: {exc})")
+        else:
+            parts.append(f"(no bag at {self.bag})")
+        for proc in self.sup.processes:
+            parts.append(f"--- {proc.name} log tail ({proc.log_path}):\n{proc.log_tail(25)}")
+        return "\n".join(parts)
+
+    def close(self):
+        try:
+            self.sup.stop()
+        finally:
+            self.executor.shutdown(timeout_sec=1.0)
+            self.node.destroy_node()
+
+
+@pytest.fixture
+def swimmer(tmp_path, ros_env, rclpy_context):
+    run = SwimmerRun(tmp_path, ros_env, rclpy_context)
+    try:
+        yield run
+    finally:
+        run.close()
+
+
+def prints_bag_summary_on_failure(test):
+    """On failure, print the run's bag summary, cycle table and node logs, then re-raise."""
+
+    @functools.wraps(test)
+    def wrapper(*args, **kwargs):
+        try:
+            return test(*args, **kwargs)
+        except BaseException:
+            run = kwargs.get("swimmer")
+            if run is not None:
+                try:
+                    run.stop()
+                except BaseException as exc:  # noqa: BLE001 - report, then the real failure
+                    print(f"(stopping the nodes failed: {exc})")
+                print(run.report(), file=sys.stdout)
+            raise
+
+    return wrapper
+
+
+def offline_net(frequency, m1=M1) -> float:
+    from swimmer_sim.physics import Inchworm, ReciprocalGait, make_drag, periodic_orbit
+
+    orbit = periodic_orbit(Inchworm(make_drag("synovial"), m1=m1), ReciprocalGait(1.0 / frequency))
+    return float(orbit.net_displacement_per_cycle)
+
+
+def read(bag, topic):
+    from swimmer_sim.recording.reader import read_messages
+
+    return [m for m in read_messages(bag, topics=[topic])]
+
+
+# ------------------------------------------------------------------------------------------ 1
+@prints_bag_summary_on_failure
+def test_steady_frequency_matches_offline_orbit(swimmer):
+    """Scenario 1: at a constant frequency every cycle after the first two in the bag has the
+    offline orbit's net displacement; the bag's analysis predicts the same (from the sim_node
+    parameters the recorder stored). As fast as possible (real_time_factor 0)."""
+    from rosbags.highlevel import AnyReader
+
+    from swimmer_sim.analysis.bag_analysis import analyze_bag
+    from swimmer_sim.recording.reader import open_bag
+    from swimmer_sim.recording.tables import cycle_table
+
+    f = 1.0
+    swimmer.start(sim=dict(drive_frequency=0.0, real_time_factor=0.0, publish_rate=2.0),
+                  topics=["cycle", "drive_frequency", "/clock"])
+    # The recorder has discovered sim_node once its /clock arrives; then start the gait.
+    swimmer.wait_recorded({"/clock": 1}, timeout=30.0)
+    swimmer.wait(lambda: "subscribed to /cycle" in swimmer.log("recorder"), 10.0,
+                 "the recorder to subscribe to /cycle")
+    swimmer.spin_for(0.3)
+    swimmer.command(f)
+    swimmer.wait_recorded({"/cycle": 12}, timeout=60.0)
+    swimmer.pause()
+    swimmer.stop()
+
+    net = offline_net(f)
+    assert net < 0                                # 1 Hz is above the flip: backward
+    with open_bag(swimmer.bag) as bag:
+        assert bag.complete
+        cycles = cycle_table(bag)
+    assert cycles.size >= 12
+    np.testing.assert_allclose(cycles["period"], 1.0 / f, rtol=1e-12)
+    np.testing.assert_allclose(np.diff(cycles["start"]), 1.0 / f, rtol=1e-9)
+    np.testing.assert_allclose(cycles["displacement"][2:], net, rtol=1e-6)
+    assert abs(cycles["displacement"][0] - net) > 1e-6 * abs(net)   # the start-up transient
+    analysis = analyze_bag(swimmer.bag)
+    assert analysis.params.fluid == "synovial" and analysis.params.m1 == M1
+    np.testing.assert_allclose(analysis.predicted, net, rtol=1e-9)
+
+    # The same numbers through rosbags (directory mode: metadata.yaml + the .mcap).
+    with AnyReader([swimmer.bag]) as reader:
+        conns = [c for c in reader.connections if c.topic == "/cycle"]
+        got = [reader.deserialize(raw, c.msgtype) for c, _, raw in reader.messages(conns)]
+    assert len(got) == cycles.size
+    assert [c.vector.x for c in got] == list(cycles["displacement"])
+    assert [c.vector.y for c in got] == list(cycles["period"])
+
+
+# ------------------------------------------------------------------------------------------ 2
+@prints_bag_summary_on_failure
+def test_frequency_switch_across_flip_reverses_within_two_cycles(swimmer):
+    """Scenario 2: forward at 0.2 Hz, then a command of 1 Hz (across the flip at ~0.37 Hz):
+    the switch lands on the next cycle boundary and the swimmer moves backward from the
+    first cycle after it (so within two cycles of the command)."""
+    from swimmer_sim.recording.reader import open_bag
+    from swimmer_sim.recording.tables import com_trajectory, cycle_table, frequency_timeline
+
+    slow, fast = 0.2, 1.0
+    assert slow < FLIP_HZ < fast
+    swimmer.start(sim=dict(drive_frequency=slow, real_time_factor=25.0, publish_rate=10.0))
+    swimmer.wait_cycles(3, timeout=60.0)
+    swimmer.wait(lambda: swimmer.recorded_counts().get("/cycle", 0) >= 3, 30.0,
+                 "the recorder to have the first cycles")
+    swimmer.command(fast)
+    swimmer.wait_cycles(4, timeout=60.0, predicate=lambda c: c.vector.y == 1.0 / fast)
+    swimmer.pause()
+    swimmer.stop()
+
+    with open_bag(swimmer.bag) as bag:
+        assert bag.complete
+        timeline = frequency_timeline(bag)
+        cycles = cycle_table(bag)
+        traj = com_trajectory(bag)
+    assert list(timeline["frequency"]) == [fast]
+    t_command = float(timeline["t"][0])
+    before = cycles[cycles["start"] < t_command]
+    after = cycles[cycles["start"] >= t_command]
+    assert before.size >= 3 and after.size >= 4
+    np.testing.assert_allclose(before["period"], 1.0 / slow, rtol=1e-12)
+    np.testing.assert_allclose(after["period"], 1.0 / fast, rtol=1e-12)
+    assert (before["displacement"] > 0).all()                       # forward
+    boundary = before["start"][-1] + before["period"][-1]
+    assert after["start"][0] == pytest.approx(boundary, abs=1e-9)    # at the next boundary
+    assert boundary - t_command <= 1.0 / slow + 0.2                 # the cycle in progress
+    assert (after["displacement"][:2] < 0).any()                     # reversed within two
+    assert (after["displacement"] < 0).all()
+    np.testing.assert_allclose(after["displacement"][2:], offline_net(fast), rtol=1e-5)
+    # the COM itself: two cycles after the boundary it is behind where it was at the boundary
+    x = np.interp([boundary, boundary + 2.0 / fast], traj["t"], traj["x"])
+    assert x[1] < x[0]
+
+
+# ------------------------------------------------------------------------------------------ 3
+@needs_steer
+@prints_bag_summary_on_failure
+def test_steering_goal_sequence_both_directions(swimmer, ros_env):
+    """Scenario 3: goals +0.3 m then -0.3 m (forward needs a low frequency, backward a high
+    one), sent with the ``send_goals`` script: steer_node reaches each within its tolerance
+    (at rest), and the bag shows both directions and where the swimmer stopped."""
+    from swimmer_sim.recording.reader import open_bag
+    from swimmer_sim.recording.tables import com_trajectory, cycle_table, frequency_timeline
+
+    tolerance = 0.05
+    goals = [0.3, -0.3]
+    swimmer.start(sim=dict(drive_frequency=0.0, real_time_factor=40.0, publish_rate=10.0),
+                  steer=dict(tolerance=tolerance))
+    swimmer.wait(lambda: "subscribed to /goal" in swimmer.log("recorder"), 30.0,
+                 "the recorder to subscribe to /goal")
+    out_path = swimmer.tmp_path / "send_goals.out"
+    with open(out_path, "w") as out:
+        script = subprocess.Popen(
+            [sys.executable, "-m", "swimmer_sim.scripts.send_goals", ",".join(map(str, goals)),
+             "--tolerance", str(tolerance), "--timeout", "60"],
+            env=ros_env, stdout=out, stderr=subprocess.STDOUT, text=True)
+        try:   # a node that dies fails the test at once (sup.check), with its log
+            swimmer.wait(lambda: script.poll() is not None, 150.0, "send_goals to finish")
+        finally:
+            if script.poll() is None:
+                script.kill()
+                script.wait(timeout=10)
+            print(out_path.read_text())
+    assert script.returncode == 0
+    stdout = out_path.read_text()
+    reached = [(float(m.group(1)), float(m.group(2))) for m in re.finditer(
+        r"reached goal \d+/\d+ \([-+0-9.e]+ m\): x = ([-+0-9.e]+) m at t = ([0-9.e+]+) s",
+        stdout)]
+    assert len(reached) == len(goals)
+    swimmer.spin_for(0.3)
+    swimmer.pause()
+    swimmer.stop()
+
+    with open_bag(swimmer.bag) as bag:
+        assert bag.complete
+        goal_msgs = [m.message.data for m in bag.messages(["/goal"])]
+        status = [m.message for m in bag.messages(["/steer_status"])]
+        timeline = frequency_timeline(bag)
+        cycles = cycle_table(bag)
+        traj = com_trajectory(bag)
+    assert goal_msgs == goals
+    commanded = timeline["frequency"][timeline["frequency"] > 0]
+    assert (commanded < FLIP_HZ).any() and (commanded > FLIP_HZ).any()   # both directions
+    assert (cycles["displacement"] > 0).any() and (cycles["displacement"] < 0).any()
+    assert any(s.message == "holding" for s in status)
+    for goal, (x_reached, t_reached) in zip(goals, reached, strict=True):
+        assert abs(x_reached - goal) <= tolerance, (goal, x_reached)
+        # the bag agrees: the recorded position at that time, and the swimmer at rest there
+        k = int(np.argmin(np.abs(traj["t"] - t_reached)))
+        assert traj["t"][k] == pytest.approx(t_reached, abs=0.06)
+        assert abs(traj["x"][k] - goal) <= tolerance
+    # it stopped at the last goal and stayed there
+    assert abs(traj["x"][-1] - goals[-1]) <= tolerance
+    assert abs(traj["v"][-1]) < 1e-2
+
+
+# ------------------------------------------------------------------------------------------ 4
+BAD = [math.nan, -1.0, -math.inf, math.inf, 1e9, 150.0, -0.0001]
+
+
+@prints_bag_summary_on_failure
+def test_bad_commands_recorded_and_change_nothing(swimmer):
+    """Scenario 4: NaN, negative, infinite and huge commands and a 1 kHz burst of them are in
+    the bag, every state in the bag is the offline stepper's at the one valid frequency, and
+    the simulation kept its publish rate (no gap, simulation time kept pace with the wall
+    clock at the real-time factor while the burst went on)."""
+    from swimmer_sim.physics import Inchworm, make_drag
+    from swimmer_sim.physics.stepper import SwimmerStepper
+    from swimmer_sim.recording.reader import open_bag
+    from swimmer_sim.recording.tables import cycle_table
+
+    f, rtf, rate = 0.5, 10.0, 20.0
+    swimmer.start(sim=dict(drive_frequency=f, real_time_factor=rtf, publish_rate=rate,
+                           max_frequency=100.0))
+    swimmer.wait(lambda: swimmer.recorded_counts().get("/odom", 0) >= 5, 30.0,
+                 "the recorder to have the first states")
+    swimmer.wait(lambda: swimmer.command_pub.get_subscription_count() >= 2, 30.0,
+                 "sim_node and the recorder to subscribe to drive_frequency")
+    sent = []
+    for value in BAD:
+        swimmer.command(value)
+        sent.append(value)
+        swimmer.spin_for(0.13)
+    burst = [(math.nan, -2.0, 1e12, math.inf)[k % 4] for k in range(1000)]
+    t0 = time.monotonic()
+    burst_wall = [time.time()]
+    for k, value in enumerate(burst):
+        while time.monotonic() < t0 + k * 1e-3:       # 1 kHz
+            pass
+        swimmer.command(value)
+        sent.append(value)
+        if k % 50 == 0:
+            swimmer.spin(0.0)
+    burst_wall.append(time.time())
+    assert burst_wall[1] - burst_wall[0] < 2.0
+    swimmer.spin_for(1.0)
+    swimmer.wait(lambda: swimmer.recorded_counts().get("/drive_frequency", 0) >= len(sent),
+                 30.0, "the recorder to have every command")
+    t_end = swimmer.pause()
+    swimmer.stop()
+
+    with open_bag(swimmer.bag) as bag:
+        assert bag.complete
+        commands = [(m.log_time_ns, m.message.data) for m in bag.messages(["/drive_frequency"])]
+        odom = [(m.log_time_ns, stamp_ns(m.message.header.stamp), m.message.pose.pose.position.x,
+                 m.message.twist.twist.linear.x) for m in bag.messages(["/odom"])]
+        cycles = cycle_table(bag)
+    # every bad command is in the bag, in order (NaN compared as NaN)
+    assert len(commands) == len(sent)
+    for (_, got), want in zip(commands, sent, strict=True):
+        assert (math.isnan(got) and math.isnan(want)) or got == want
+
+    # nothing changed in the motion: all cycles at f, every state the offline stepper's
+    assert cycles.size >= 3
+    np.testing.assert_allclose(cycles["period"], 1.0 / f, rtol=1e-12)
+    step = round(1e9 / rate)
+    stamps = np.array([o[1] for o in odom])
+    assert (np.diff(stamps) == step).all(), "gap or repeat in the odom stream"
+    assert stamps[-1] == pytest.approx(t_end * 1e9, abs=1e3)
+    reference = SwimmerStepper(Inchworm(make_drag("synovial"), m1=M1), frequency=f)
+    samples, _ = reference.advance(stamps.astype(float) * 1e-9)
+    np.testing.assert_allclose([o[2] for o in odom], samples.position, rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose([o[3] for o in odom], samples.velocity, rtol=1e-12, atol=1e-13)
+
+    # the publish rate held during the burst: simulation time advanced at rtf x wall time
+    log = np.array([o[0] for o in odom]) * 1e-9
+    inside = (log >= burst_wall[0]) & (log <= burst_wall[1] + 0.5)
+    assert inside.sum() >= 0.5 * rate * rtf * (burst_wall[1] - burst_wall[0])
+    sim_span = (stamps[inside][-1] - stamps[inside][0]) * 1e-9
+    wall_span = log[inside][-1] - log[inside][0]
+    assert sim_span / wall_span == pytest.approx(rtf, rel=0.25)
+    refused = swimmer.log("sim_node").count("refused drive frequency")
+    assert refused >= len(BAD)
+
+
+# ------------------------------------------------------------------------------------------ 5
+@prints_bag_summary_on_failure
+def test_no_message_lost(swimmer):
+    """Scenario 5: counts published = counts recorded. sim_node is paused once the recorder has
+    every one of its topics; what it publishes between resume (t0) and the next pause (t1) is
+    known exactly (the states on the sample grid in (t0, t1], the cycles that end in it), and
+    so is what this test publishes (commands and goals). Checked with the project's reader
+    and with rosbags."""
+    from rosbags.highlevel import AnyReader
+
+    from swimmer_sim.recording.reader import open_bag
+
+    rate, rtf = 20.0, 10.0
+    swimmer.start(sim=dict(drive_frequency=1.0, real_time_factor=rtf, publish_rate=rate))
+    sim_topics = ["/odom", "/joint_states", "/clock", "/cycle"]
+    swimmer.wait_recorded({t: 1 for t in sim_topics}, timeout=30.0)
+    t0 = swimmer.pause()
+    swimmer.wait(lambda: swimmer.command_pub.get_subscription_count() >= 2
+                 and swimmer.goal_pub.get_subscription_count() >= 1, 30.0,
+                 "the recorder to subscribe to drive_frequency and goal")
+    swimmer.wait_recorded({"/odom": 1}, timeout=10.0)
+    swimmer.pause(False)
+    from std_msgs.msg import Float64
+
+    commands = [0.25, 2.0, 0.7, 1.0]
+    goals = [0.1 * k for k in range(20)]
+    for k, value in enumerate(commands):
+        swimmer.command(value)
+        for g in goals[5 * k:5 * k + 5]:
+            swimmer.goal_pub.publish(Float64(data=g))
+        swimmer.spin_for(0.7)
+    t1 = swimmer.pause()
+    swimmer.stop()
+
+    step = round(1e9 / rate)
+    t0_ns, t1_ns = round(t0 * 1e9), round(t1 * 1e9)
+    expected_grid = list(range(t0_ns + step, t1_ns + 1, step))
+    assert len(expected_grid) >= 0.5 * rate * rtf * 2.8 - 1
+    with open_bag(swimmer.bag) as bag:
+        assert bag.complete
+        counts = {name: t.message_count for name, t in bag.topics.items()}
+        by = {t: [m.message for m in bag.messages([t])] for t in
+              ["/odom", "/joint_states", "/clock", "/cycle", "/drive_frequency", "/goal"]}
+    for topic in ("/odom", "/joint_states"):
+        got = [stamp_ns(m.header.stamp) for m in by[topic]]
+        window = [t for t in got if t0_ns < t <= t1_ns]
+        assert window == expected_grid, f"{topic}: {len(window)} of {len(expected_grid)}"
+        assert max(got) == t1_ns          # nothing after the pause
+    clock = [stamp_ns(m.clock) for m in by["/clock"]]
+    assert [t for t in clock if t0_ns < t <= t1_ns] == expected_grid
+    # cycles: a gapless chain of starts, and every cycle that ended by t1 is there
+    starts = [stamp(m.header.stamp) for m in by["/cycle"]]
+    periods = [m.vector.y for m in by["/cycle"]]
+    for k in range(1, len(starts)):
+        assert starts[k] == pytest.approx(starts[k - 1] + periods[k - 1], abs=1e-9)
+    assert starts[-1] + periods[-1] <= t1 + 1e-9
+    assert t1 - (starts[-1] + periods[-1]) < 1.0 / min(commands) + 1e-9
+    assert [m.data for m in by["/drive_frequency"]] == commands
+    assert [m.data for m in by["/goal"]] == goals
+    assert counts["/drive_frequency"] == len(commands) and counts["/goal"] == len(goals)
+    # rosbags sees exactly the same counts (directory mode)
+    with AnyReader([swimmer.bag]) as reader:
+        rb_counts = {}
+        for conn, _, _ in reader.messages():
+            rb_counts[conn.topic] = rb_counts.get(conn.topic, 0) + 1
+    assert {t: n for t, n in rb_counts.items() if n} == {t: n for t, n in counts.items() if n}
+
+
+
+# ------------------------------------------------------------------------ the control scripts
+def test_control_scripts_set_frequency_and_sweep(swimmer, ros_env):
+    """``set_frequency`` and ``sweep_frequencies`` against a running sim_node: the sweep's
+    measured displacement per cycle agrees with its offline prediction, in both directions."""
+    swimmer.start(sim=dict(drive_frequency=0.0, real_time_factor=20.0, publish_rate=10.0),
+                  record=False)
+
+    def script(*argv, timeout=120):
+        done = subprocess.run([sys.executable, "-m", *argv], env=ros_env, capture_output=True,
+                              text=True, timeout=timeout)
+        print(done.stdout, done.stderr)
+        return done
+
+    done = script("swimmer_sim.scripts.set_frequency", "1.0", "--cycles", "2")
+    assert done.returncode == 0
+    assert "sent drive_frequency 1 Hz" in done.stdout
+    rows = [line.split() for line in done.stdout.splitlines()[2:]]
+    assert len(rows) == 2 and all(float(r[1]) == pytest.approx(1.0) for r in rows[1:])
+
+    done = script("swimmer_sim.scripts.sweep_frequencies", "0.25,2", "--cycles", "2",
+                  "--settle", "2", "--stop")
+    assert done.returncode == 0
+    summary = dict(re.findall(r"^  ([0-9.]+) Hz: ([-+0-9.e]+) m", done.stdout, re.M))
+    assert float(summary["0.25"]) > 0 and float(summary["2"]) < 0
+    assert float(summary["0.25"]) == pytest.approx(offline_net(0.25), rel=1e-5)
+    assert float(summary["2"]) == pytest.approx(offline_net(2.0), rel=1e-5)
+    assert "from sim_node's parameters" in done.stdout
+
+    done = script("swimmer_sim.scripts.set_frequency", "nan")
+    assert done.returncode == 2 and "finite" in done.stderr

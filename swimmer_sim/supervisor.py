@@ -31,7 +31,12 @@ published before they stopped are in the bag. Every wait here is bounded.
 
 Signals (:meth:`Supervisor.install_signal_handlers`): the first SIGINT or SIGTERM sets
 :attr:`Supervisor.stop_requested` (the caller's loop ends and the stop sequence runs); a second
-one while stopping shortens the remaining waits; the recorder still gets SIGINT last.
+one while stopping shortens the remaining waits (3 s per node, 10 s for a recorder); the
+recorder still gets SIGINT last. A stop requested while a recorder is still starting first
+lets it open its bag (bounded), so an interrupted start still leaves a complete, empty bag.
+
+``python -m swimmer_sim.supervisor [--fluid NAME] [--out BAG] [--no-steer] ...`` runs one
+swimmer (recorder, sim_node, steer_node) until Ctrl-C, like a launch file would.
 """
 
 from __future__ import annotations
@@ -431,7 +436,7 @@ class Supervisor:
         proc.stopped_by_us = True
         timeout = proc.spec.stop_timeout if timeout is None else timeout
         if self._hurry:
-            timeout = min(timeout, 3.0)
+            timeout = min(timeout, self._hurry_limit(proc))
         if proc.running:
             proc.signal(sig)
             code = self._wait(proc, timeout)
@@ -444,15 +449,22 @@ class Supervisor:
         proc.kill_group()            # grandchildren, if any
         return proc.returncode
 
+    @staticmethod
+    def _hurry_limit(proc) -> float:
+        """Wait limit after a second Ctrl-C: short, but a recorder may finish its bag."""
+        return 10.0 if proc.spec.bag is not None else 3.0
+
     def _wait(self, proc, timeout) -> int | None:
-        deadline = time.monotonic() + timeout
+        started = time.monotonic()
+        deadline = started + timeout
         while True:
             code = proc.wait(min(0.1, max(0.0, deadline - time.monotonic())))
             if code is not None:
                 return code
-            if time.monotonic() >= deadline:
+            now = time.monotonic()
+            if now >= deadline:
                 return None
-            if self._hurry and time.monotonic() > deadline - timeout + 3.0:
+            if self._hurry and now - started > self._hurry_limit(proc):
                 return None
 
     def wait_bag_settled(self, bag: Path, timeout: float = 10.0, quiet: float = 0.6):

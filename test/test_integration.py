@@ -298,7 +298,9 @@ def read(bag, topic):
 def test_steady_frequency_matches_offline_orbit(swimmer):
     """Scenario 1: at a constant frequency every cycle after the first two in the bag has the
     offline orbit's net displacement; the bag's analysis predicts the same (from the sim_node
-    parameters the recorder stored). As fast as possible (real_time_factor 0)."""
+    parameters the recorder stored). At real_time_factor 100: a cycle takes 10 ms of wall
+    time. (At 0, as fast as possible, sim_node publishes thousands of cycles per second, more
+    than its keep-last history of 100 lets a busy recorder take without loss.)"""
     from rosbags.highlevel import AnyReader
 
     from swimmer_sim.analysis.bag_analysis import analyze_bag
@@ -306,7 +308,7 @@ def test_steady_frequency_matches_offline_orbit(swimmer):
     from swimmer_sim.recording.tables import cycle_table
 
     f = 1.0
-    swimmer.start(sim=dict(drive_frequency=0.0, real_time_factor=0.0, publish_rate=2.0),
+    swimmer.start(sim=dict(drive_frequency=0.0, real_time_factor=100.0, publish_rate=2.0),
                   topics=["cycle", "drive_frequency", "/clock"])
     # The recorder has discovered sim_node once its /clock arrives; then start the gait.
     swimmer.wait_recorded({"/clock": 1}, timeout=30.0)
@@ -405,7 +407,7 @@ def test_steering_goal_sequence_both_directions(swimmer, ros_env):
     with open(out_path, "w") as out:
         script = subprocess.Popen(
             [sys.executable, "-m", "swimmer_sim.scripts.send_goals", ",".join(map(str, goals)),
-             "--tolerance", str(tolerance), "--timeout", "60"],
+             "--tolerance", str(tolerance), "--timeout", "90", "--subscribers", "2"],
             env=ros_env, stdout=out, stderr=subprocess.STDOUT, text=True)
         try:   # a node that dies fails the test at once (sup.check), with its log
             swimmer.wait(lambda: script.poll() is not None, 150.0, "send_goals to finish")

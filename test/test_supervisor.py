@@ -153,6 +153,23 @@ def test_signal_mid_run_leaves_complete_bag_and_no_strays(launch, tmp_path, sig)
     assert "recorder: wrote" in recorder_log
 
 
+def test_double_ctrl_c_still_leaves_complete_bag(launch, tmp_path):
+    """A second Ctrl-C hurries the stop; the recorder still finishes its bag."""
+    bag = tmp_path / "bag"
+    run = launch([*SUPERVISOR, "--out", str(bag), "--log-dir", str(tmp_path / "logs")])
+    run.wait_output(r"running recorder .* sim_node", 90.0)
+    wait_for(lambda: "subscribed to /odom" in (tmp_path / "logs" / "recorder.log").read_text(),
+             30.0, interval=0.1, message="the recorder to subscribe to /odom")
+    run.proc.send_signal(signal.SIGINT)
+    time.sleep(0.05)
+    run.proc.send_signal(signal.SIGINT)
+    started = time.monotonic()
+    assert run.wait(30.0) == 130, run.output()
+    assert time.monotonic() - started < 15.0
+    assert_complete_bag(bag)
+    assert_no_strays(run.tag)
+
+
 def test_sigint_while_starting_leaves_complete_bag(launch, tmp_path):
     """Ctrl-C right after start: the recorder is let open its bag, then closed."""
     bag = tmp_path / "bag"

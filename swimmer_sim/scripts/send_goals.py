@@ -95,7 +95,7 @@ class GoalSequencer:
 
     def __init__(self, node, goals, *, tolerance=DEFAULT_TOLERANCE, namespace="",
                  hold_time=1.0, on_event=None, on_cycle=None, min_subscribers=1,
-                 controller="steer_node"):
+                 controller="steer_node", settle=0.3):
         from geometry_msgs.msg import Vector3Stamped
         from nav_msgs.msg import Odometry
         from std_msgs.msg import Float64
@@ -106,6 +106,8 @@ class GoalSequencer:
         self.hold_time = float(hold_time)
         self.min_subscribers = int(min_subscribers)
         self.controller = controller or None
+        self.settle = float(settle)
+        self._ready_since = None
         self.on_event = on_event or (lambda text: None)
         self.on_cycle = on_cycle or (lambda t, x, f, net: None)
         self.index = 0
@@ -272,7 +274,17 @@ class GoalSequencer:
             self.sent = False
 
     def ready(self) -> bool:
-        """Whether the first goal can go out (see the class notes)."""
+        """Whether the first goal can go out (see the class notes): the conditions have held
+        for ``settle`` wall seconds (discovery of a new participant comes in steps)."""
+        now = time.monotonic()
+        if not self._connected():
+            self._ready_since = None
+            return False
+        if self._ready_since is None:
+            self._ready_since = now
+        return now - self._ready_since >= self.settle
+
+    def _connected(self) -> bool:
         if self.time is None:
             return False
         graph = self.node.get_subscriptions_info_by_topic(self.pub.topic_name)
@@ -309,6 +321,9 @@ def main(argv=None) -> int:
                              f"tolerance parameter, else {DEFAULT_TOLERANCE:g})")
     parser.add_argument("--controller", default="steer_node",
                         help="the node that steers (default steer_node); '' for any")
+    parser.add_argument("--subscribers", type=int, default=1, metavar="N",
+                        help="wait for N subscribers of goal before the first one, e.g. 2 "
+                             "with steer_node and a recorder (default 1)")
     add_common_arguments(parser, timeout=120.0)
     args = parser.parse_args(argv)
     try:
@@ -331,7 +346,7 @@ def _run(args) -> int:
         print(f"tolerance {tolerance:g} m", flush=True)
         seq = GoalSequencer(script.node, args.goals, tolerance=tolerance,
                             namespace=args.namespace, on_event=lambda text: print(text, flush=True),
-                            controller=args.controller)
+                            controller=args.controller, min_subscribers=args.subscribers)
         if not script.spin_until(seq.ready, args.timeout):
             print(f"send_goals: no {args.controller or 'controller'} connected to the swimmer "
                   f"on {topic(args.namespace, 'goal')} within {args.timeout:g} s (are sim_node "

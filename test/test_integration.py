@@ -111,8 +111,10 @@ class SwimmerRun:
         self.odom: list = []
         self.status: list = []
         self.node.create_subscription(Vector3Stamped, "/cycle", self.cycles.append, state_qos())
-        self.command_pub = self.node.create_publisher(Float64, "/drive_frequency",
-                                                      command_qos())
+        # deep history: a 1 kHz burst must reach the recorder whole (sim_node keeps 10)
+        deep = command_qos()
+        deep.depth = 2000
+        self.command_pub = self.node.create_publisher(Float64, "/drive_frequency", deep)
         self.goal_pub = self.node.create_publisher(Float64, "/goal", command_qos())
         self._odom_sub = None
         self._odom_type = Odometry

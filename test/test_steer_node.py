@@ -217,7 +217,13 @@ def _wait_ready(probe, procs):
 
 
 def test_steers_to_goals_ahead_and_behind(rclpy_context, ros_env):
-    """Synovial, m1 = 2^-8 kg: +0.5 m (forward band) then -0.5 m (backward band)."""
+    """Synovial, m1 = 2^-8 kg: +0.5 m (forward band) then -0.5 m (backward band).
+
+    The forward leg runs ~15 cycles of ~4 s at real-time factor 20; the backward leg, two
+    cycles of 0.2-0.3 s, at 2 (the factor changes only the pacing, not the physics). Each time
+    to goal is from the start of the leg's first cycle until the swimmer stays within the
+    tolerance, and must be within 30 % of :func:`map_time_to_cover`.
+    """
     from swimmer_sim.physics import Inchworm, make_drag
     from swimmer_sim.physics.atlas import direction_map
 

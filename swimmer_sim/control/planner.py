@@ -17,50 +17,59 @@ displacements in m, speeds in m/s.
 
 The model (what the planner believes)
 -------------------------------------
-A :class:`FrequencyTable` gives, per drive frequency f:
+A :class:`FrequencyTable` gives, per drive frequency f (steer_node computes it from the periodic
+orbits of its swimmer; a bare direction map gives only the first column):
 
 * ``step``: the net displacement per cycle on the periodic orbit (the direction map);
 * ``first_step``: the displacement of the first cycle started from rest (it differs from
   ``step`` by the transient: the swimmer has to pick up the orbit's velocity);
-* ``coast``: how far the swimmer glides after the end of a cycle at f when the drive stops;
-* ``slope``: the cycle map's slope (how much of a velocity error survives one cycle).
+* ``start_velocity``: the orbit's COM velocity v0 at the cycle boundaries;
+* ``coast``: how far the swimmer glides from v0 when the drive stops (samples of the glide
+  C(v), a function of the velocity only);
+* ``slope`` and ``sensitivity``: the cycle map's dv(T)/dv(0) and dx(T)/dv(0) on the orbit.
 
-The planner reasons about the *rest position* X: where the swimmer would come to rest if the
-drive stopped now. After a cycle at f ending at x, X = x + coast(f). A move from rest at x0
-whose first cycle is at f1 leaves X = x0 + first_step(f1) + coast(f1) (one-cycle rest-to-rest
-displacement), and each further cycle at f adds step(f) to X, also across a change of
-frequency (the transient of the switch is the difference of the two coasts; exact for linear
-drag and small cycle-map slopes). When the drive stops the swimmer comes to rest at X. Only
-frequencies whose model cycle-map slope is at most ``max_cycle_map_slope`` are used: above it
+A cycle at f started with COM velocity v moves the swimmer D(f, v): ``first_step`` at v = 0,
+``step`` at v = v0, in between the quadratic through both with slope dx/dv0; above v0 the
+excess velocity glides off (step + C(v) - C(v_end)) when it is large against the stroke speeds
+3 A f, and adds dx/dv0 (v - v0) when it is small (:meth:`_Beliefs.disp`). The cycle ends at
+v_end = v0 + slope (v - v0). The planner reasons about the *rest position*: where the swimmer
+would come to rest if the drive stopped after the cycle in progress, x + C(v_end). Only
+frequencies whose cycle-map slope is at most ``max_cycle_map_slope`` are used: above it
 transients last several cycles and the per-cycle description does not hold.
 
 Decisions at cycle boundaries
 -----------------------------
 A command lands at the next cycle boundary (from rest it starts a cycle at once), and a cycle's
 summary arrives when it has ended, i.e. when the next cycle is already running. So at each
-summary the planner predicts X at the end of the cycle in progress and chooses the frequency of
-the cycle after it: a two-cycle look-ahead minimising the time to bring X within
-``aim_fraction * tolerance`` of the goal (the remaining distance beyond two cycles is costed at
-the best mean speed in its direction). Far from the goal this is the fastest frequency; near it
-the frequencies whose step fits the remaining distance (the direction map has every step size
-between 0 and its extremes on each side of a flip). Once the predicted X is within
-``tolerance`` it commands 0 (finish the cycle, then hold), waits until the swimmer is at rest
-(``|v| <= rest_speed`` for ``rest_time``) and checks: within ``tolerance`` it holds; otherwise
-it makes a correction move. While holding it resumes when the swimmer is more than
-``tolerance + hysteresis`` from the goal or the goal changes; the command only changes at
-cycle boundaries and at rest, so it does not chatter.
+summary the planner predicts the state at the end of the cycle in progress and chooses the
+frequency of the cycle after it: a two-cycle look-ahead minimising the time to bring the rest
+position within ``aim_fraction * tolerance`` of the goal (what remains beyond two cycles is
+costed at the best mean speed in its direction). Far from the goal this is the fastest
+frequency; near it the frequencies whose step fits the remaining distance (the direction map
+has every step size between 0 and its extremes on each side of a flip). Once the predicted rest
+position is within ``tolerance`` it commands 0 (finish the cycle, then hold), waits until the
+swimmer is at rest (``|v| <= rest_speed`` for ``rest_time``) and checks: within
+``tolerance`` it holds; otherwise it makes a correction move. While holding it resumes when
+the swimmer is more than ``tolerance + hysteresis`` from the goal (pushed away, a reset) or
+the goal changes; the frequency changes only at cycle boundaries and at rest, and only for a
+clear gain, so the command does not chatter. Positions at boundaries are the sums of the
+reported displacements from an odom anchor, re-anchored on odom when they disagree. A cycle
+reported at another frequency than commanded means the command landed late (the simulation
+ran ahead of the planner): from then on cycles at least twice that long are used.
 
 Learning
 --------
 Every summary is a measurement: a cycle following one at the same frequency measures
-``step``, the first cycle of a move from rest measures ``first_step``, the rest position after a
-stop measures ``coast`` (and a one-cycle move its rest-to-rest displacement). Measured values
-always replace the model's at their frequency. When one disagrees with the model by more than
-``mismatch_rel`` (relative) and ``mismatch_abs`` (m), the model is distrusted as a whole
-(``model_source`` = measured): from then on only measured frequencies are planned with, and
-when none of them moves the swimmer the needed way the planner *probes*: it runs candidate
-frequencies for two cycles each (the model's band in that direction first, by its predicted
-speed, then frequencies spread over the range) and keeps what it measured.
+``step`` (and odom after it v0), the first cycle of a move from rest measures ``first_step``,
+the rest position after a stop measures the glide C(v_end). Measured values always replace the
+model's at their frequency. When one disagrees with the model by more than ``mismatch_rel``
+(relative) and ``mismatch_abs`` (m), the model is distrusted as a whole (``model_source`` =
+measured): from then on only measured frequencies are planned with, aiming at the near half of
+the tolerance band, and when none of them takes the swimmer the needed way the planner
+*probes* (:meth:`SteeringPlanner._next_probe`): the model's band in that direction first,
+scaled by what was measured (two cycles at its fastest frequency when far, one fitted cycle
+when near), then, once the model was wrong there, the untried frequencies farthest from
+everything tried.
 
 Unreachable
 -----------

@@ -6,29 +6,13 @@ Not an API; the scripts are meant to be read and copied, and this keeps each of 
 from __future__ import annotations
 
 import argparse
-import math
 import sys
 import time
 
+from ..commands._common import finite_float, positive_float
+
 __all__ = ["ScriptNode", "add_common_arguments", "command_qos", "state_qos", "topic",
            "swimmer_params_from_node", "run_main", "positive_float", "finite_float"]
-
-
-def finite_float(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-    if not math.isfinite(value):
-        raise argparse.ArgumentTypeError(f"must be finite, got {text!r}")
-    return value
-
-
-def positive_float(text: str) -> float:
-    value = finite_float(text)
-    if value <= 0:
-        raise argparse.ArgumentTypeError(f"must be > 0, got {text!r}")
-    return value
 
 
 def run_main(body) -> int:

@@ -60,16 +60,6 @@ def stamp_ns(s) -> int:
     return s.sec * 1_000_000_000 + s.nanosec
 
 
-def steer_available() -> bool:
-    import importlib.util
-
-    return importlib.util.find_spec("swimmer_sim.nodes.steer_node") is not None
-
-
-needs_steer = pytest.mark.skipif(not steer_available(),
-                                 reason="swimmer_sim.nodes.steer_node is not there yet")
-
-
 # recorder.main catches KeyboardInterrupt and ExternalShutdownException, but rclpy's signal
 # handler can shut the context down between the executor's ok() check and its next wait set,
 # which raises RCLError "the given context is not valid" (exit 1) after the bag is finished.
@@ -390,7 +380,6 @@ def test_frequency_switch_across_flip_reverses_within_two_cycles(swimmer):
 
 
 # ------------------------------------------------------------------------------------------ 3
-@needs_steer
 @prints_bag_summary_on_failure
 def test_steering_goal_sequence_both_directions(swimmer, ros_env):
     """Scenario 3: goals +0.3 m then -0.3 m (forward needs a low frequency, backward a high

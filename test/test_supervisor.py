@@ -263,17 +263,6 @@ def test_ros_args_keep_doubles_doubles():
 
 
 # ----------------------------------------------------------------------------- the demo
-def _steer_available() -> bool:
-    import importlib.util
-
-    return importlib.util.find_spec("swimmer_sim.nodes.steer_node") is not None
-
-
-needs_steer = pytest.mark.skipif(not _steer_available(),
-                                 reason="swimmer_sim.nodes.steer_node is not there yet")
-
-
-@needs_steer
 def test_demo_end_to_end_short(launch, tmp_path):
     bag = tmp_path / "demo"
     run = launch(["-m", "swimmer_sim.demo", "--goal", "0.15,-0.15", "--real-time-factor",
@@ -291,7 +280,6 @@ def test_demo_end_to_end_short(launch, tmp_path):
     assert_no_strays(run.tag)
 
 
-@needs_steer
 def test_demo_ctrl_c_leaves_complete_bag(launch, tmp_path):
     bag = tmp_path / "demo"
     run = launch(["-m", "swimmer_sim.demo", "--no-map", "--real-time-factor", "5",

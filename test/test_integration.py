@@ -61,16 +61,18 @@ def stamp_ns(s) -> int:
 
 
 # recorder.main catches KeyboardInterrupt and ExternalShutdownException, but rclpy's signal
-# handler can shut the context down between the executor's ok() check and its next wait set,
-# which raises RCLError "the given context is not valid" (exit 1) after the bag is finished.
-KNOWN_SHUTDOWN_RACE = "the given context is not valid"
+# handler shuts the context down asynchronously: the executor's next wait set ("the given
+# context is not valid") or a timer callback already taken (discover():
+# get_topic_names_and_types, "rcl node's context is invalid") then raises RCLError, exit
+# status 1, after the bag was finished. Reported to the recorder's owner; tolerated here.
+KNOWN_SHUTDOWN_RACE = re.compile(r"RCLError: .*context is (not valid|invalid)")
 
 
 def check_recorder_exit(code, log: str):
     """The recorder exited cleanly, or by the known shutdown race after finishing its bag."""
     if code == 0:
         return
-    if code == 1 and KNOWN_SHUTDOWN_RACE in log and "recorder: wrote" in log:
+    if code == 1 and KNOWN_SHUTDOWN_RACE.search(log) and "recorder: wrote" in log:
         import warnings
 
         warnings.warn("recorder exited 1 by the rclpy shutdown race (RCLError after SIGINT); "

@@ -45,6 +45,7 @@ from dataclasses import dataclass
 import rclpy
 from rcl_interfaces.msg import ParameterDescriptor
 from rcl_interfaces.srv import GetParameters, ListParameters
+from rclpy._rclpy_pybind11 import RCLError
 from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import ParameterUninitializedException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
@@ -343,6 +344,12 @@ def main(args=None) -> int:
     except (ValueError, FileExistsError) as exc:
         print(f"recorder: error: {exc}", file=sys.stderr)
         status = 2
+    except RCLError:
+        # The signal handlers shut the context down asynchronously: a wait set or a graph query
+        # of that moment fails ("context is not valid"). That is the requested stop, not an
+        # error; anything else is.
+        if rclpy.ok():
+            raise
     finally:
         # rclpy's handlers turned SIGINT/SIGTERM into a shutdown; a second signal must not
         # interrupt finishing the bag.

@@ -7,7 +7,8 @@ import math
 
 from ..physics import FLUID_NAMES, Inchworm, make_drag
 
-__all__ = ["finite_float", "positive_float", "add_swimmer_arguments", "model_from_args"]
+__all__ = ["finite_float", "positive_float", "add_swimmer_arguments", "model_from_args",
+           "fail"]
 
 
 def finite_float(text: str) -> float:
@@ -58,3 +59,10 @@ def model_from_args(args, m1=None) -> Inchworm:
     drag = make_drag(args.fluid, args.beta)
     return Inchworm(drag, m1=args.m1 if m1 is None else m1, mass_ratio=args.mass_ratio,
                     mu1=args.mu1, drag_ratio=args.drag_ratio)
+
+
+def fail(message: str):
+    """Raise the command line's ArgumentError: one line naming the argument, exit status 2."""
+    from ..cli import ArgumentError
+
+    raise ArgumentError(message)

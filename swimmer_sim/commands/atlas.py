@@ -20,7 +20,7 @@ import os
 
 import numpy as np
 
-from ._common import add_swimmer_arguments, model_from_args, positive_float
+from ._common import add_swimmer_arguments, fail, model_from_args, positive_float
 
 NAME = "atlas"
 HELP = "direction map: net displacement and mean speed against drive frequency"
@@ -39,7 +39,6 @@ def _count(text: str) -> int:
 
 
 def add_arguments(parser):
-    parser.set_defaults(_parser=parser)
     add_swimmer_arguments(parser)
     parser.add_argument("--fmin", type=positive_float, default=0.01,
                         help="lowest drive frequency in Hz (default 0.01)")
@@ -61,38 +60,23 @@ def _fmt_bands(bands) -> str:
     return ", ".join(f"{lo:.6g} - {hi:.6g} Hz" for lo, hi in bands) or "none"
 
 
-def _fail(args, message: str):
-    """Raise the command line's ArgumentError (one line, exit 2).
-
-    Raised through the parser that parsed ``args``, so that the exception is the class
-    :func:`swimmer_sim.cli.main` catches even when the CLI runs as ``python -m swimmer_sim.cli``
-    (where that module is ``__main__`` and ``swimmer_sim.cli.ArgumentError`` is another class).
-    """
-    parser = getattr(args, "_parser", None)
-    if parser is not None:
-        parser.error(message)
-    from ..cli import ArgumentError
-
-    raise ArgumentError(message)
-
-
 def run(args) -> int:
     if args.m1 is None:
-        _fail(args, "argument --m1: required")
+        fail("argument --m1: required")
     # model_from_args checks these too, but its error class is lost under `python -m`.
     if args.fluid == "power" and args.beta is None:
-        _fail(args, "argument --beta: required with --fluid power")
+        fail("argument --beta: required with --fluid power")
     if args.fluid != "power" and args.beta is not None:
-        _fail(args, f"argument --beta: only applies to --fluid power, not {args.fluid}")
+        fail(f"argument --beta: only applies to --fluid power, not {args.fluid}")
     if args.fmax <= args.fmin:
-        _fail(args, f"argument --fmax: must be > --fmin ({args.fmin:g}), "
+        fail(f"argument --fmax: must be > --fmin ({args.fmin:g}), "
                             f"got {args.fmax:g}")
     if not 0 < args.rtol < 1e-3:
-        _fail(args, f"argument --rtol: must be in (0, 1e-3), got {args.rtol:g}")
+        fail(f"argument --rtol: must be in (0, 1e-3), got {args.rtol:g}")
     if args.plot is not None:
         parent = os.path.dirname(os.path.abspath(args.plot))
         if not os.path.isdir(parent):
-            _fail(args, f"argument --plot: directory {parent!r} does not exist")
+            fail(f"argument --plot: directory {parent!r} does not exist")
     model = model_from_args(args)
 
     from ..physics.atlas import direction_map

@@ -14,12 +14,13 @@ import shlex
 import sys
 import time
 
+from ._common import fail
+
 NAME = "figures"
 HELP = "regenerate the paper's figures, the Fig. 5 data and the claims table"
 
 
 def add_arguments(parser):
-    parser.set_defaults(_parser=parser)
     parser.add_argument("--out", required=True, metavar="DIR",
                         help="directory for the PNGs and data files (created if missing)")
     parser.add_argument("--results", metavar="FILE",
@@ -29,26 +30,11 @@ def add_arguments(parser):
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
-def _fail(args, message: str):
-    """Raise the command line's ArgumentError (one line, exit 2).
-
-    Raised through the parser that parsed ``args``, so that the exception is the class
-    :func:`swimmer_sim.cli.main` catches even when the CLI runs as ``python -m swimmer_sim.cli``
-    (where that module is ``__main__`` and ``swimmer_sim.cli.ArgumentError`` is another class).
-    """
-    parser = getattr(args, "_parser", None)
-    if parser is not None:
-        parser.error(message)
-    from ..cli import ArgumentError
-
-    raise ArgumentError(message)
-
-
 def run(args) -> int:
     if os.path.exists(args.out) and not os.path.isdir(args.out):
-        _fail(args, f"argument --out: {args.out!r} exists and is not a directory")
+        fail(f"argument --out: {args.out!r} exists and is not a directory")
     if args.results is not None and os.path.isdir(args.results):
-        _fail(args, f"argument --results: {args.results!r} is a directory, not a file")
+        fail(f"argument --results: {args.results!r} is a directory, not a file")
 
     from tqdm import tqdm
 

@@ -21,7 +21,7 @@ import time
 import numpy as np
 
 from ..physics import BIOFLUID_PRESETS, FLUID_NAMES, Inchworm, make_drag
-from ._common import finite_float, positive_float
+from ._common import fail, finite_float, positive_float
 
 NAME = "sweep"
 HELP = "net displacement per cycle over a mass x period grid (CSV + JSON)"
@@ -37,7 +37,6 @@ def _figure5():
 
 
 def add_arguments(parser):
-    parser.set_defaults(_parser=parser)
     parser.add_argument("--out", required=True, metavar="PREFIX",
                         help="output prefix: writes PREFIX.csv and PREFIX.json")
     parser.add_argument("--fluid", nargs="+", choices=FLUID_NAMES, metavar="NAME",
@@ -76,16 +75,16 @@ def add_arguments(parser):
 def _masses(args) -> np.ndarray:
     if args.m1 is not None:
         if args.n_max is not None or args.n_step is not None:
-            _fail(args, "argument --n-max/--n-step: not allowed with --m1")
+            fail("argument --n-max/--n-step: not allowed with --m1")
         return np.asarray(sorted(set(args.m1)), dtype=float)
     lo = -20.0 if args.n_min is None else args.n_min
     hi = 4.0 if args.n_max is None else args.n_max
     step = 1.0 if args.n_step is None else args.n_step
     if hi < lo:
-        _fail(args, f"argument --n-max: must be >= --n-min ({lo:g}), got {hi:g}")
+        fail(f"argument --n-max: must be >= --n-min ({lo:g}), got {hi:g}")
     count = int(np.floor((hi - lo) / step + 1e-9)) + 1
     if count > 10_000:
-        _fail(args, f"argument --n-step: {count} masses is too many (at most 10000)")
+        fail(f"argument --n-step: {count} masses is too many (at most 10000)")
     return 2.0 ** (lo + step * np.arange(count))
 
 
@@ -93,9 +92,9 @@ def _cases(args):
     """[(label, drag, frequencies)]."""
     if args.fluid is None:
         if args.beta is not None:
-            _fail(args, "argument --beta: needs --fluid power")
+            fail("argument --beta: needs --fluid power")
         if args.period or args.frequency or args.period_lambda:
-            _fail(args, "argument --period/--frequency/--period-lambda: needs --fluid "
+            fail("argument --period/--frequency/--period-lambda: needs --fluid "
                                 "(without --fluid the Fig. 5 set uses its own periods)")
         betas, period, fluid, multiples = _figure5()
         cases = [(f"power beta={b:g}", make_drag("power", b), np.array([1.0 / period]))
@@ -105,16 +104,16 @@ def _cases(args):
         return cases
     fluids = list(dict.fromkeys(args.fluid))
     if "power" in fluids and not args.beta:
-        _fail(args, "argument --beta: required with --fluid power")
+        fail("argument --beta: required with --fluid power")
     if "power" not in fluids and args.beta:
-        _fail(args, "argument --beta: only applies to --fluid power")
+        fail("argument --beta: only applies to --fluid power")
     if not (args.period or args.frequency or args.period_lambda):
-        _fail(args, "argument --period: one of --period, --frequency, --period-lambda "
+        fail("argument --period: one of --period, --frequency, --period-lambda "
                             "is required with --fluid")
     if args.period_lambda:
         bad = [f for f in fluids if f not in BIOFLUID_PRESETS]
         if bad:
-            _fail(args, f"argument --period-lambda: {', '.join(bad)} has no lambda "
+            fail(f"argument --period-lambda: {', '.join(bad)} has no lambda "
                                 "(only Carreau-Yasuda presets)")
     cases = []
     for fluid in fluids:
@@ -138,26 +137,11 @@ def _prefix(out: str) -> str:
     return out
 
 
-def _fail(args, message: str):
-    """Raise the command line's ArgumentError (one line, exit 2).
-
-    Raised through the parser that parsed ``args``, so that the exception is the class
-    :func:`swimmer_sim.cli.main` catches even when the CLI runs as ``python -m swimmer_sim.cli``
-    (where that module is ``__main__`` and ``swimmer_sim.cli.ArgumentError`` is another class).
-    """
-    parser = getattr(args, "_parser", None)
-    if parser is not None:
-        parser.error(message)
-    from ..cli import ArgumentError
-
-    raise ArgumentError(message)
-
-
 def run(args) -> int:
     masses = _masses(args)
     cases = _cases(args)
     if not 0 < args.rtol < 1e-3:
-        _fail(args, f"argument --rtol: must be in (0, 1e-3), got {args.rtol:g}")
+        fail(f"argument --rtol: must be in (0, 1e-3), got {args.rtol:g}")
     prefix = _prefix(args.out)
     parent = os.path.dirname(os.path.abspath(prefix))
     try:
@@ -167,7 +151,7 @@ def run(args) -> int:
     else:
         message = None
     if message:
-        _fail(args, message)
+        fail(message)
 
     from tqdm import tqdm
 

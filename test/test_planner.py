@@ -59,7 +59,7 @@ class ToyPlant:
         reports = []
         while self.cycle is not None and self.cycle[0] + self.cycle[1] <= t:
             start, period, x0, disp = self.cycle
-            reports.append((start, disp, period))
+            reports.append((start, disp, period, disp / period))
             self.x0 = x0 + disp
             end = start + period
             self.cycle = None
@@ -73,10 +73,11 @@ class ToyPlant:
 class StepperPlant:
     """sim_node's physics: a SwimmerStepper of the given fluid and mass."""
 
-    def __init__(self, fluid="synovial", m1=M1):
+    def __init__(self, fluid="synovial", m1=M1, report_end_velocity=True):
         from swimmer_sim.nodes.swimmer_params import swimmer_config
         from swimmer_sim.physics.stepper import SwimmerStepper
 
+        self.report_end_velocity = report_end_velocity
         config = swimmer_config(dict(fluid=fluid, m1=m1))
         self.stepper = SwimmerStepper(config.model(), config.amplitude,
                                       config.contraction_ratio, 0.0)
@@ -88,7 +89,8 @@ class StepperPlant:
 
     def advance(self, t):
         samples, cycles = self.stepper.advance(np.array([t]))
-        return ([(c.start_time, c.displacement, c.period) for c in cycles],
+        end = (lambda c: c.end_velocity) if self.report_end_velocity else (lambda c: math.nan)
+        return ([(c.start_time, c.displacement, c.period, end(c)) for c in cycles],
                 float(samples.position[0]), float(samples.velocity[0]))
 
 
@@ -201,7 +203,7 @@ def test_commands_change_only_at_cycle_boundaries_and_rest():
 
     def advance(t):
         reports, x, v = original(t)
-        boundaries.extend(start + period for start, _, period in reports)
+        boundaries.extend(start + period for start, _, period, _ in reports)
         return reports, x, v
 
     plant.advance = advance
@@ -274,11 +276,16 @@ def test_scallop_fluids_are_unreachable_both_ways(fluid, beta, m1):
         assert ("forward" if goal > 0 else "backward") in st.reason
 
 
-def test_nominal_model_reaches_both_goals_and_stays_on_the_model(synovial):
-    """The planner's own swimmer: no false mismatch; ahead (forward band), behind (backward)."""
+@pytest.mark.parametrize("reported", [True, False], ids=["end velocity reported", "odom only"])
+def test_nominal_model_reaches_both_goals_and_stays_on_the_model(synovial, reported):
+    """The planner's own swimmer: no false mismatch; ahead (forward band), behind (backward).
+
+    Also without the end velocity in the cycle summaries (bags of other publishers): then the
+    planner reads it off odom.
+    """
     dmap, table = synovial
     planner = SteeringPlanner(table)
-    plant = StepperPlant("synovial", M1)
+    plant = StepperPlant("synovial", M1, report_end_velocity=reported)
     record = run(planner, plant, [(0.0, 0.5), (80.0, -0.5)], 90.0)
     assert planner.model_trusted and planner.status().model_source == "model"
     assert planner.mode == "holding" and abs(record[-1][1] + 0.5) <= 0.03
@@ -331,6 +338,29 @@ def test_learns_when_the_model_is_wrong(synovial, fluid, m1, goal):
     print(f"\n{fluid} m1 = {m1:g} kg with the synovial 2^-8 model: goal {goal} m reached at "
           f"t = {planner.goal_reached_at:.2f} s, {planner.moves} moves, "
           f"{len(planner.measured('first'))} frequencies measured")
+
+
+def test_wrong_fluid_reaches_every_goal_behind_without_overshooting(synovial):
+    """Synovial model, blood_tapered plant (its forward band: below 0.042 Hz, < 2 mm per cycle).
+
+    Once the swimmer is past the goal the way back is practically gone, so the planner must
+    approach from one side with what it measured: every goal from 0.25 m to 1 m behind is
+    reached, and after the first move (the model's, before anything was measured) no rest
+    position lies beyond the goal by more than the tolerance. Odom at 25 Hz of simulation
+    time, as steer_node sees it in test_steer_node (50 Hz at real-time factor 2).
+    """
+    _, table = synovial
+    tolerance = PlannerSettings().tolerance
+    missed = []
+    for goal in np.round(np.arange(-0.25, -1.0001, -0.05), 2):
+        planner = SteeringPlanner(table)
+        record = run(planner, StepperPlant("blood_tapered", M1), [(0.0, goal)], 150.0, dt=0.04)
+        rests = [float(e.text.split()[3]) for e in planner.drain_log()
+                 if e.text.startswith("at rest at")]
+        beyond = [x for x in rests[1:] if x < goal - tolerance]
+        if planner.mode != "holding" or abs(record[-1][1] - goal) > tolerance or beyond:
+            missed.append((float(goal), planner.mode, round(record[-1][1], 4), beyond))
+    assert not missed, missed
 
 
 def test_probes_when_no_measured_frequency_helps():

@@ -352,7 +352,8 @@ def test_tables_from_sample_bag(sample_bag):
     assert traj["t"][0] == 1.0
     assert len(cycles) == 12
     np.testing.assert_allclose(cycles["frequency"], 10.0)
-    assert cycles["displacement"][0] == -0.15 * 9 and cycles["mean_speed"][0] == -1.5
+    assert cycles["displacement"][0] == -0.15 * 9 and cycles["end_velocity"][0] == -1.5
+    np.testing.assert_allclose(cycles["mean_speed"], cycles["displacement"] / 0.1, rtol=1e-15)
 
 
 def _analysis_bag(path, params):

@@ -162,7 +162,13 @@ def test_commanded_frequency_moves_swimmer_as_predicted(harness):
     for c in h.cycles:
         assert c.header.frame_id == "odom"
         assert c.vector.y == pytest.approx(2.0, rel=1e-15)
-        assert c.vector.z == pytest.approx(c.vector.x / 2.0, rel=1e-15)
+    # z is the COM velocity at the cycle's end: the state sample at that instant (10 Hz grid)
+    wait_for(lambda: len(h.odom) >= 81, 10.0, spin=h.spin, message="81 state samples")
+    odom_v = {round(stamp(o.header.stamp) * 10): o.twist.twist.linear.x for o in h.odom}
+    for c in h.cycles:
+        end_v = odom_v[round((stamp(c.header.stamp) + 2.0) * 10)]
+        assert c.vector.z == pytest.approx(end_v, rel=1e-9, abs=1e-12)
+        assert abs(c.vector.z) > 1e-3
     for c in h.cycles[2:]:
         assert c.vector.x == pytest.approx(net, rel=1e-6)
     last = h.odom[-1]
@@ -402,7 +408,7 @@ def test_same_states_whatever_the_real_time_factor(harness):
     ns_grid = np.arange(last + 1, dtype=np.int64) * step
     reference = SwimmerStepper(Inchworm(make_drag("synovial"), m1=M1), frequency=1.0)
     samples, ref_cycles = reference.advance(ns_grid.astype(float) * 1e-9)
-    by_start = {round(c.start_time * 1e9): (c.displacement, c.period, c.mean_speed)
+    by_start = {round(c.start_time * 1e9): (c.displacement, c.period, c.end_velocity)
                 for c in ref_cycles}
     assert paced.cycles[0].header.stamp.sec == 0
     for ns, *values in cycles:

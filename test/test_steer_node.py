@@ -286,10 +286,8 @@ def test_steers_to_goals_ahead_and_behind(rclpy_context, ros_env):
     assert "goal 0.5 m reached" in output and "goal -0.5 m reached" in output
 
 
-# The blood_tapered mismatch (steer_node's model synovial) is left out: its forward band is below
-# 0.042 Hz at < 2 mm per cycle, so one overshoot of the -0.5 m goal by a 5 Hz probe makes the goal
-# unreachable, and that happens in about one run in three (issue 5 stays open for it).
-@pytest.mark.parametrize("fluid, m1", [("synovial", 2.0**-9)], ids=["m1=2^-9"])
+@pytest.mark.parametrize("fluid, m1", [("blood_tapered", M1), ("synovial", 2.0**-9)],
+                         ids=["blood_tapered", "m1=2^-9"])
 def test_reaches_goal_with_a_wrong_model(rclpy_context, ros_env, fluid, m1):
     """steer_node believes synovial at m1 = 2^-8 kg; the simulation runs another swimmer.
 

@@ -10,7 +10,7 @@ commands (Hz, in order) to publish on ``drive_frequency``:
 * :meth:`SteeringPlanner.on_odom` (a state sample: simulation time s, COM position m and
   velocity m/s),
 * :meth:`SteeringPlanner.on_cycle` (a completed cycle: start time s, net displacement m,
-  period s), as sim_node publishes them on ``cycle``.
+  period s and the COM velocity at its end m/s), as sim_node publishes them on ``cycle``.
 
 Units: frequencies in Hz, times in s (simulation time, from the message stamps), positions and
 displacements in m, speeds in m/s.
@@ -60,16 +60,23 @@ ran ahead of the planner): from then on cycles at least twice that long are used
 Learning
 --------
 Every summary is a measurement: a cycle following one at the same frequency measures
-``step`` (and odom after it v0), the first cycle of a move from rest measures ``first_step``,
-the rest position after a stop measures the glide C(v_end). Measured values always replace the
-model's at their frequency. When one disagrees with the model by more than ``mismatch_rel``
-(relative) and ``mismatch_abs`` (m), the model is distrusted as a whole (``model_source`` =
-measured): from then on only measured frequencies are planned with, aiming at the near half of
-the tolerance band, and when none of them takes the swimmer the needed way the planner
-*probes* (:meth:`SteeringPlanner._next_probe`): the model's band in that direction first,
-scaled by what was measured (two cycles at its fastest frequency when far, one fitted cycle
-when near), then, once the model was wrong there, the untried frequencies farthest from
-everything tried.
+``step`` (and its reported end velocity v0), the first cycle of a move from rest measures
+``first_step`` (and v1), the rest position after a stop measures the glide C(v_end), and a move
+of one cycle from rest measures its whole rest-to-rest displacement. Measured values always
+replace the model's at their frequency. When one disagrees with the model by more than
+``mismatch_rel`` (relative) and ``mismatch_abs`` (m), the model is distrusted as a whole
+(``model_source`` = measured): from then on only measured frequencies are planned with, aiming
+at the near half of the tolerance band. A measured one-cycle move repeats exactly (the physics
+does not depend on x), so it is used even where transients are long, and a landing anywhere
+within 0.8 tolerance will do. Until a measured cycle has moved the swimmer the other way, no
+plan puts the rest position beyond the goal by more than that: in a fluid whose other band is
+weak (blood in tapered arteries has < 2 mm per cycle forward) an overshoot would strand it.
+When no measured frequency takes the swimmer the needed way the planner *probes*
+(:meth:`SteeringPlanner._next_probe`): the model's band in that direction first, scaled by what
+was measured (two cycles at its fastest frequency when far; when near, one cycle at the
+frequency whose estimated move is half the distance, estimated from the trend of the measured
+one-cycle moves in log f rather than from the model's shape, which another fluid shifts), then,
+once the model was wrong there, the untried frequencies farthest from everything tried.
 
 Unreachable
 -----------
@@ -365,12 +372,13 @@ class _Report:
     end: float            # s
     x_end: float          # m
     v_start: float        # m/s
-    v_end: float          # m/s, predicted until an odom sample after the end is seen
+    v_end: float          # m/s: reported, else predicted until an odom sample after the end
     frequency: float      # Hz
     index: int | None     # candidate index, None for a frequency not among the candidates
     steady: bool          # the previous cycle had the same frequency
     from_rest: bool       # started from rest
-    v_end_measured: bool = False
+    v_end_measured: bool = False     # the odom sample after the end was looked at
+    v_end_known: bool = False        # v_end was reported or read off odom reliably
 
 
 @dataclass
@@ -576,12 +584,17 @@ class SteeringPlanner:
                 if self.phase == "moving" and math.isfinite(self._x_next):
                     self._x_next += shift
                     self._rest_prediction += shift
-            last.v_end = self._velocity_at(last.end)
-            if last.index is not None and last.steady:
-                self._meas["v0"][last.index] = last.v_end
-            elif last.index is not None and last.from_rest:
-                self._meas["v1"][last.index] = last.v_end
+            if not last.v_end_known:
+                last.v_end = self._velocity_at(last.end)
+                last.v_end_known = True
+                self._store_end_velocity(last)
         return self._after_odom(t, x, v, last)
+
+    def _store_end_velocity(self, last: _Report):
+        if last.index is not None and last.steady:
+            self._meas["v0"][last.index] = last.v_end
+        elif last.index is not None and last.from_rest:
+            self._meas["v1"][last.index] = last.v_end
 
     def _after_odom(self, t, x, v, last) -> list[float]:
         s = self.settings
@@ -609,10 +622,14 @@ class SteeringPlanner:
                 self._begin_rest_wait(learn=False)
         return self._flush()
 
-    def on_cycle(self, start_time: float, displacement: float, period: float) -> list[float]:
-        """A completed cycle: start time (s), net displacement (m), period (s)."""
+    def on_cycle(self, start_time: float, displacement: float, period: float,
+                 end_velocity: float = math.nan) -> list[float]:
+        """A completed cycle: start time (s), net displacement (m), period (s) and the COM
+        velocity at its end (m/s; NaN when not reported: then read off odom, which is only as
+        good as the odom sampling around the boundary)."""
         self._out = []
         start, disp, period = float(start_time), float(displacement), float(period)
+        end_velocity = float(end_velocity)
         if not (math.isfinite(period) and period > 0 and math.isfinite(disp)):
             return self._flush()
         freq = 1.0 / period
@@ -633,11 +650,18 @@ class SteeringPlanner:
             elif steady:
                 self._learn("step", idx, disp, freq)
         beliefs = self._beliefs()
-        v_end = float(beliefs.v_end(idx, v_start)) if idx is not None else v_start
-        if not math.isfinite(v_end):
-            v_end = v_start
+        reported = math.isfinite(end_velocity)
+        if reported:
+            v_end = end_velocity
+        else:
+            v_end = float(beliefs.v_end(idx, v_start)) if idx is not None else v_start
+            if not math.isfinite(v_end):
+                v_end = v_start
         self._last = _Report(start, start + period, x_end, v_start, v_end, freq, idx, steady,
-                             from_rest)
+                             from_rest, v_end_known=reported)
+        if reported:
+            self._store_end_velocity(self._last)
+            beliefs = self._beliefs()
         move = self._move
         if move is not None:
             move.cycles += 1
@@ -782,6 +806,32 @@ class SteeringPlanner:
             return None
         return int(np.flatnonzero(ok)[np.argmax(speed[ok])])
 
+    def _quanta(self) -> np.ndarray:
+        """Measured one-cycle moves from rest to rest (m; NaN where not known).
+
+        A move of one cycle from rest where one was made (``d1``); else, the first cycle
+        measured, plus the glide from its measured end velocity where glides were measured
+        from velocities at least that large on that side (the glide C(v) depends on v only, but
+        extrapolated it can be off by its own size).
+        """
+        meas = self._meas
+        v1 = meas["v1"]
+        pairs = np.array(self._coast_pairs, dtype=float).reshape(-1, 2)
+        reach_hi = max(pairs[pairs[:, 0] > 0, 0], default=0.0)
+        reach_lo = min(pairs[pairs[:, 0] < 0, 0], default=0.0)
+        inside = np.isfinite(v1) & (v1 <= reach_hi) & (v1 >= reach_lo) & bool(pairs.size)
+        coast = self._beliefs().coast if not self.model_trusted else self._model_coast
+        with np.errstate(invalid="ignore"):
+            glided = np.where(inside, meas["first"] + coast(np.where(inside, v1, 0.0)), np.nan)
+        return np.where(np.isfinite(meas["d1"]), meas["d1"], glided)
+
+    def _way_back_known(self, direction: int) -> bool:
+        """True when a measured cycle moved the swimmer ``direction`` by more than min_step."""
+        thr = self.settings.motion_threshold
+        with np.errstate(invalid="ignore"):
+            moved = direction * np.concatenate([self._quanta(), self._meas["step"]])
+        return bool(np.any(moved > thr))
+
     def _index_of(self, freq: float) -> int | None:
         if not (freq > 0 and math.isfinite(freq)):
             return None
@@ -868,7 +918,7 @@ class SteeringPlanner:
             glide = x - last.x_end
             self._learn("coast", last.index, glide, last.frequency,
                         model=float(self._model_coast(last.v_end)))
-            if last.v_end != 0:
+            if last.v_end != 0 and last.v_end_known:
                 self._coast_pairs = [p for p in self._coast_pairs
                                      if abs(p[0] - last.v_end) > 1e-3 * abs(last.v_end)]
                 self._coast_pairs.append((last.v_end, glide))
@@ -1013,6 +1063,11 @@ class SteeringPlanner:
             goal -= np.sign(goal - (x0 + float(b.coast(v0)))) * 0.5 * aim
         known = np.isfinite(b.first) & np.isfinite(b.step)
         ok1 = self._usable & (np.isfinite(b.first) if from_rest else known)
+        quantum = self._quanta()
+        if from_rest and not self.model_trusted:
+            # a measured one-cycle move repeats exactly (the physics does not depend on x),
+            # however long the transients at that frequency: usable as a single cycle
+            ok1 = ok1 | np.isfinite(quantum)
         okS = self._usable & known
         idx1 = np.flatnonzero(ok1)
         if idx1.size == 0:
@@ -1021,6 +1076,16 @@ class SteeringPlanner:
         x1 = x0 + b.disp(idx1, v0)
         v1 = b.v_end(idx1, v0)
         e1 = goal - (x1 + b.coast(v1))
+        if from_rest and not self.model_trusted:
+            e1 = np.where(np.isfinite(quantum[idx1]), goal - (x0 + quantum[idx1]), e1)
+        # overshooting is safe only when the way back is known; else no plan puts the rest
+        # position beyond the goal by more than 0.8 tolerance (it would leave the band)
+        sign0 = float(np.sign(self.goal - (x0 + float(b.coast(v0)))))
+        guard = sign0 != 0 and not self._way_back_known(-int(sign0))
+        within = 0.8 * st.tolerance
+
+        def past(e):
+            return guard & (sign0 * (e - (goal - self.goal)) < -within)
 
         thr = st.motion_threshold
         speeds = {}
@@ -1046,6 +1111,10 @@ class SteeringPlanner:
             return np.where(np.abs(e) <= aim, 0.0, out)
 
         land1 = np.abs(e1) <= aim
+        if from_rest and not self.model_trusted:
+            # a measured move repeats: landing anywhere well inside the tolerance will do
+            land1 |= np.isfinite(quantum[idx1]) & (
+                np.abs(e1 - (goal - self.goal)) <= within)
         rest_cost = np.where(land1, 0.0, _BIG)
         lands = land1.copy()
         idxS = np.flatnonzero(okS)
@@ -1055,11 +1124,11 @@ class SteeringPlanner:
             e2 = goal - (x2 + b.coast(v2))
             land2 = np.abs(e2) <= aim
             c2 = T[idxS][None, :] + heuristic(e2)
-            c2 = np.where(np.isfinite(c2), c2, _BIG)
+            c2 = np.where(np.isfinite(c2) & ~past(e2), c2, _BIG)
             lands |= np.any(land2, axis=1)
             rest_cost = np.minimum(rest_cost, c2.min(axis=1))
         cost = T[idx1] + rest_cost
-        cost = np.where(np.isfinite(e1) & (np.abs(e1) < abs(e0)), cost, _BIG)
+        cost = np.where(np.isfinite(e1) & (np.abs(e1) < abs(e0)) & ~past(e1), cost, _BIG)
         if current is not None:     # change frequency only for a clear gain (no dithering)
             keep = np.flatnonzero(idx1 == current)
             if keep.size and cost[keep[0]] < _BIG / 2:
@@ -1119,12 +1188,45 @@ class SteeringPlanner:
         fastest = int(np.argmax(direction * step * self.frequencies[pool]))
         if band.size and abs(distance) > 3.0 * abs(step[fastest]):
             return int(pool[fastest]), 2
-        if band.size:       # half the distance: the scaled model may well be off by 2
-            return int(pool[int(np.argmin(np.abs(r2r - 0.5 * distance)))]), 1
+        if band.size:       # half the distance: the estimate may well be off by 2
+            est, near = self._estimate_quanta(pool, r2r)
+            if near.any():
+                pool, est = pool[near], est[near]
+            return int(pool[int(np.argmin(np.abs(est - 0.5 * distance)))]), 1
         if not tried:
             return int(pool[pool.size // 2]), 1
         far = max(pool, key=lambda i: min(abs(logf[i] - logf[j]) for j in tried))
         return int(far), 1
+
+    def _estimate_quanta(self, cand: np.ndarray, scaled: np.ndarray):
+        """One-cycle moves from rest to rest (m) at candidates ``cand``, from the measured ones.
+
+        Where two or more are measured, piecewise linear in log f through them, extrapolated
+        with the slope of the nearest two: the measured trend, which holds where the model's
+        shape does not (another fluid moves the flip, and the small steps near it, anywhere).
+        With fewer, ``scaled`` (the model scaled by what was measured). Returns the estimates
+        and a mask of the candidates within 0.3 decade of a measured frequency, where the
+        estimate is trusted most.
+        """
+        quanta = self._quanta()
+        have = np.flatnonzero(np.isfinite(quanta))
+        logf = np.log(self.frequencies)
+        if have.size == 0:
+            return scaled, np.zeros(cand.size, dtype=bool)
+        dist = np.min(np.abs(logf[cand][:, None] - logf[have][None, :]), axis=1)
+        near = dist <= 0.3 * math.log(10.0)
+        if have.size < 2:
+            return scaled, near
+        x, y = logf[have], quanta[have]
+        xq = logf[cand]
+        est = np.interp(xq, x, y)
+        lo_slope = (y[1] - y[0]) / (x[1] - x[0])
+        hi_slope = (y[-1] - y[-2]) / (x[-1] - x[-2])
+        est = np.where(xq < x[0], y[0] + lo_slope * (xq - x[0]),
+                       np.where(xq > x[-1], y[-1] + hi_slope * (xq - x[-1]), est))
+        # extrapolated past zero is "smaller than measured", not a reversal
+        est = np.where(np.sign(est) != np.sign(np.interp(xq, x, y)), 0.0, est)
+        return est, near
 
     def _declare_unreachable(self, direction: int):
         was_moving = self._pending not in (None, 0.0)

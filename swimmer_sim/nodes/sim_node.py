@@ -19,9 +19,9 @@ Topics (relative names, so a namespace gives many swimmers)
   ``velocity`` = r' (m/s), ``effort`` = actuator force f (N, the plant-inversion force).
 - pub ``cycle`` (geometry_msgs/Vector3Stamped), once per completed cycle: ``header.stamp`` =
   simulation time of the cycle's START, ``header.frame_id`` ``odom``, ``vector.x`` = net COM
-  displacement of the cycle (m), ``vector.y`` = its period (s), ``vector.z`` = its mean speed
-  x / period (m/s). Published when the cycle completes, before the state sample at or after
-  its end. A cycle cut short by ``reset`` is not reported.
+  displacement of the cycle (m), ``vector.y`` = its period (s), ``vector.z`` = the COM velocity
+  at its end (m/s; the mean speed is x / y). Published when the cycle completes, before the
+  state sample at or after its end. A cycle cut short by ``reset`` is not reported.
 - pub ``/clock`` (rosgraph_msgs/Clock) when ``publish_clock`` is true, with every state sample
   (an absolute name: with several swimmers in namespaces, let only one publish it).
 
@@ -397,7 +397,7 @@ class SimNode:
         msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(ns, NS_PER_S)
         msg.vector.x = cycle.displacement
         msg.vector.y = cycle.period
-        msg.vector.z = cycle.mean_speed
+        msg.vector.z = cycle.end_velocity
         self._cycle_pub.publish(msg)
         self.cycles_published += 1
 

@@ -15,7 +15,7 @@ Topics (relative names, so a namespace gives many swimmers)
 ------------------------------------------------------------
 - sub ``odom`` (nav_msgs/Odometry): COM position and velocity, stamps in simulation time.
 - sub ``cycle`` (geometry_msgs/Vector3Stamped): one summary per completed cycle (stamp = cycle
-  start, x = net displacement m, y = period s).
+  start, x = net displacement m, y = period s, z = COM velocity at the end m/s).
 - sub ``goal`` (std_msgs/Float64, m; reliable, depth 10): target COM position; NaN clears it.
 - pub ``drive_frequency`` (std_msgs/Float64, Hz; reliable, depth 10): published only when the
   command changes; 0 = finish the cycle, then hold.
@@ -292,7 +292,8 @@ class SteerNode:
     def _on_cycle(self, msg):
         stamp = msg.header.stamp
         t = stamp.sec + stamp.nanosec * 1e-9
-        self._run(self.planner.on_cycle(t, msg.vector.x, msg.vector.y), status=True)
+        self._run(self.planner.on_cycle(t, msg.vector.x, msg.vector.y, msg.vector.z),
+                  status=True)
 
     def _on_goal(self, msg):
         self._set_goal(msg.data, "goal topic")

@@ -9,9 +9,10 @@ namespace (None: the topic ``/name`` if recorded, else the one recorded topic en
 - :func:`com_trajectory` -> fields ``t``, ``x``, ``v``: ``odom`` COM position (m) and velocity
   (m/s) at ``header.stamp``.
 - :func:`cycle_table` -> fields ``start``, ``frequency``, ``period``, ``displacement``,
-  ``mean_speed``: one row per completed cycle from ``cycle`` (geometry_msgs/Vector3Stamped:
-  stamp = cycle start, x = net displacement, y = period, z = mean speed);
-  ``frequency = 1 / period``.
+  ``mean_speed``, ``end_velocity``: one row per completed cycle from ``cycle``
+  (geometry_msgs/Vector3Stamped: stamp = cycle start, x = net displacement, y = period,
+  z = COM velocity at the cycle's end); ``frequency = 1 / period``,
+  ``mean_speed = displacement / period``.
 
 Missing topics give empty arrays. ``numpy.lib.recfunctions.structured_to_unstructured`` turns a
 table into a plain 2-D array. No rclpy import here.
@@ -31,7 +32,7 @@ __all__ = [
 FREQUENCY_DTYPE = np.dtype([("t", "f8"), ("frequency", "f8")])
 TRAJECTORY_DTYPE = np.dtype([("t", "f8"), ("x", "f8"), ("v", "f8")])
 CYCLE_DTYPE = np.dtype([("start", "f8"), ("frequency", "f8"), ("period", "f8"),
-                        ("displacement", "f8"), ("mean_speed", "f8")])
+                        ("displacement", "f8"), ("mean_speed", "f8"), ("end_velocity", "f8")])
 
 
 def _bag(bag) -> tuple[Bag, bool]:
@@ -114,7 +115,7 @@ def com_trajectory(bag, namespace: str | None = None) -> np.ndarray:
 
 def cycle_table(bag, namespace: str | None = None) -> np.ndarray:
     """Completed cycles from ``cycle``: ``start``, ``frequency``, ``period``, ``displacement``,
-    ``mean_speed`` (s, Hz, s, m, m/s), sorted by start."""
+    ``mean_speed``, ``end_velocity`` (s, Hz, s, m, m/s, m/s), sorted by start."""
     bag, owned = _bag(bag)
     try:
         topic = resolve_topic(bag, "cycle", namespace)
@@ -123,10 +124,11 @@ def cycle_table(bag, namespace: str | None = None) -> np.ndarray:
         rows = []
         for m in bag.messages(topic):
             vec = m.message.vector
-            period = float(vec.y)
+            period, displacement = float(vec.y), float(vec.x)
+            ok = period > 0
             rows.append((_stamp(m.message.header.stamp),
-                         1.0 / period if period > 0 else float("nan"), period,
-                         float(vec.x), float(vec.z)))
+                         1.0 / period if ok else float("nan"), period, displacement,
+                         displacement / period if ok else float("nan"), float(vec.z)))
     finally:
         if owned:
             bag.close()

@@ -9,7 +9,8 @@ It publishes one std_msgs/Float64 on ``drive_frequency`` (reliable), after waiti
 ``--timeout``) for sim_node to subscribe, and waits until it is acknowledged. sim_node applies
 a new frequency at the next cycle boundary (at once from a hold); it refuses NaN, negative
 values and values above its ``max_frequency`` with a warning in its log. With ``--cycles N`` it
-then prints the next N ``cycle`` messages (start time, period, net displacement, mean speed).
+then prints the next N ``cycle`` messages (start time, period, net displacement, COM velocity
+at the cycle's end).
 
 The same with the ROS 2 command line::
 
@@ -81,7 +82,7 @@ def _run(args) -> int:
             return 1
         print(f"sent drive_frequency {args.frequency:g} Hz")
         if args.cycles > 0:
-            print(f"{'start [s]':>12} {'period [s]':>11} {'net [m]':>13} {'speed [m/s]':>13}")
+            print(f"{'start [s]':>12} {'period [s]':>11} {'net [m]':>13} {'v end [m/s]':>13}")
             shown = 0
             while shown < args.cycles:
                 if not script.spin_until(lambda n=shown: len(cycles) > n, args.timeout):

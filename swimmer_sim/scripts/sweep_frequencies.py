@@ -7,13 +7,13 @@ displacement per cycle next to the offline prediction.
 
 For each frequency it publishes a std_msgs/Float64 on ``drive_frequency``, waits until the
 ``cycle`` messages (geometry_msgs/Vector3Stamped: ``vector.x`` net displacement, ``vector.y``
-period, ``vector.z`` mean speed, stamp = cycle start) report cycles of that period, skips
-``--settle`` of them (the transient after the switch; sim_node switches at the next cycle
-boundary), then prints ``--cycles`` of them. The prediction is the periodic steady state of
-:func:`swimmer_sim.physics.periodic_orbit` for the swimmer sim_node simulates (its fluid, mass
-and gait parameters are read from the node; ``--fluid``/``--m1`` are the fallback when it does
-not answer). In a Carreau-Yasuda fluid such as synovial fluid, low frequencies move the swimmer
-forward (+x) and high ones backward: the sign flips between them.
+period, ``vector.z`` COM velocity at the cycle's end, stamp = cycle start) report cycles of
+that period, skips ``--settle`` of them (the transient after the switch; sim_node switches at
+the next cycle boundary), then prints ``--cycles`` of them. The prediction is the periodic
+steady state of :func:`swimmer_sim.physics.periodic_orbit` for the swimmer sim_node simulates
+(its fluid, mass and gait parameters are read from the node; ``--fluid``/``--m1`` are the
+fallback when it does not answer). In a Carreau-Yasuda fluid such as synovial fluid, low
+frequencies move the swimmer forward (+x) and high ones backward: the sign flips between them.
 
 Every wait is bounded: per frequency ``--timeout`` wall seconds plus the time the cycles take
 at sim_node's ``real_time_factor``. ``--stop`` sends 0 Hz at the end.

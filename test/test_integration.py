@@ -106,8 +106,13 @@ class SwimmerRun:
         # deep history: a 1 kHz burst must reach the recorder whole (sim_node keeps 10)
         deep = command_qos()
         deep.depth = 2000
-        self.command_pub = self.node.create_publisher(Float64, "/drive_frequency", deep)
-        self.goal_pub = self.node.create_publisher(Float64, "/goal", command_qos())
+        # The graph lists a subscriber before its reader is matched with our writer, and a
+        # message published in between is lost for it (volatile): count DDS matches as well.
+        self.matched = {"/drive_frequency": 0, "/goal": 0}
+        self.command_pub = self.node.create_publisher(
+            Float64, "/drive_frequency", deep, event_callbacks=self._on_matched("/drive_frequency"))
+        self.goal_pub = self.node.create_publisher(Float64, "/goal", command_qos(),
+                                                   event_callbacks=self._on_matched("/goal"))
         self._odom_sub = None
         self._odom_type = Odometry
         self.stopped = False
@@ -129,8 +134,28 @@ class SwimmerRun:
             spec = sv.steer_node(config, **{"m1": M1, **steer})
             spec.start_timeout = START_TIMEOUT
             self.sup.start(spec)
-        self.wait(lambda: self.command_pub.get_subscription_count() > 0, 30.0,
-                  "sim_node to subscribe to drive_frequency")
+        listeners = {"sim_node"}
+        if record and (topics is None or "drive_frequency" in topics):
+            listeners.add("recorder")
+        self.wait_listening("/drive_frequency", listeners, 30.0)
+
+    def _on_matched(self, topic):
+        from rclpy.event_handler import PublisherEventCallbacks
+
+        def matched(status, topic=topic):
+            self.matched[topic] = status.current_count
+
+        return PublisherEventCallbacks(matched=matched)
+
+    def wait_listening(self, topic, nodes, timeout=30.0):
+        """Until ``nodes`` (names) subscribe to ``topic`` and every subscriber is matched."""
+        def ready():
+            infos = self.node.get_subscriptions_info_by_topic(topic)
+            names = {i.node_name for i in infos}
+            return set(nodes) <= names and self.matched[topic] >= len(infos)
+
+        self.wait(ready, timeout, f"{sorted(nodes)} to subscribe to {topic} (matched "
+                                  f"{self.matched[topic]})")
 
     def watch_odom(self):
         if self._odom_sub is None:
@@ -308,7 +333,7 @@ def test_steady_frequency_matches_offline_orbit(swimmer):
     swimmer.wait_recorded({"/clock": 1}, timeout=30.0)
     swimmer.wait(lambda: "subscribed to /cycle" in swimmer.log("recorder"), 10.0,
                  "the recorder to subscribe to /cycle")
-    swimmer.spin_for(0.3)
+    swimmer.spin_for(1.0)      # its reader's match with sim_node's writer follows the graph entry
     swimmer.command(f)
     swimmer.wait_recorded({"/cycle": 12}, timeout=60.0)
     swimmer.pause()
@@ -462,8 +487,7 @@ def test_bad_commands_recorded_and_change_nothing(swimmer):
                            max_frequency=100.0))
     swimmer.wait(lambda: swimmer.recorded_counts().get("/odom", 0) >= 5, 30.0,
                  "the recorder to have the first states")
-    swimmer.wait(lambda: swimmer.command_pub.get_subscription_count() >= 2, 30.0,
-                 "sim_node and the recorder to subscribe to drive_frequency")
+    swimmer.wait_listening("/drive_frequency", {"sim_node", "recorder"})
     sent = []
     for value in BAD:
         swimmer.command(value)
@@ -538,9 +562,8 @@ def test_no_message_lost(swimmer):
     sim_topics = ["/odom", "/joint_states", "/clock", "/cycle"]
     swimmer.wait_recorded({t: 1 for t in sim_topics}, timeout=30.0)
     t0 = swimmer.pause()
-    swimmer.wait(lambda: swimmer.command_pub.get_subscription_count() >= 2
-                 and swimmer.goal_pub.get_subscription_count() >= 1, 30.0,
-                 "the recorder to subscribe to drive_frequency and goal")
+    swimmer.wait_listening("/drive_frequency", {"sim_node", "recorder"})
+    swimmer.wait_listening("/goal", {"recorder"})
     swimmer.wait_recorded({"/odom": 1}, timeout=10.0)
     swimmer.pause(False)
     from std_msgs.msg import Float64

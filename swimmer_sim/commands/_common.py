@@ -7,8 +7,8 @@ import math
 
 from ..physics import FLUID_NAMES, Inchworm, make_drag
 
-__all__ = ["finite_float", "positive_float", "add_swimmer_arguments", "model_from_args",
-           "fail"]
+__all__ = ["finite_float", "positive_float", "add_swimmer_arguments", "add_ratio_arguments",
+           "model_from_args", "fail"]
 
 
 def finite_float(text: str) -> float:
@@ -36,6 +36,15 @@ def add_swimmer_arguments(parser: argparse.ArgumentParser, *, mass_required=True
     parser.add_argument("--beta", type=positive_float, help="power-law flow index (> 0)")
     if mass_required:
         parser.add_argument("--m1", type=positive_float, help="mass of body 1 in kg")
+    add_ratio_arguments(parser)
+
+
+def add_ratio_arguments(parser: argparse.ArgumentParser) -> None:
+    """--contraction-ratio, --mass-ratio, --drag-ratio, --mu1, --amplitude (the paper's set-up).
+
+    The part of :func:`add_swimmer_arguments` that does not name the fluid or the mass, for
+    commands that take lists of those (``sweep``).
+    """
     parser.add_argument("--contraction-ratio", type=positive_float, default=0.2,
                         help="contraction time / expansion time (default 0.2)")
     parser.add_argument("--mass-ratio", type=positive_float, default=10.0,

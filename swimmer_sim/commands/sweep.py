@@ -21,11 +21,10 @@ import time
 import numpy as np
 
 from ..physics import BIOFLUID_PRESETS, FLUID_NAMES, Inchworm, make_drag
-from ._common import fail, finite_float, positive_float
+from ._common import add_ratio_arguments, fail, finite_float, positive_float
 
 NAME = "sweep"
 HELP = "net displacement per cycle over a mass x period grid (CSV + JSON)"
-
 
 
 def _figure5():
@@ -57,16 +56,7 @@ def add_arguments(parser):
                         help="drive frequencies in Hz")
     period.add_argument("--period-lambda", nargs="+", type=positive_float, metavar="K",
                         help="periods as multiples of the Carreau-Yasuda lambda")
-    parser.add_argument("--contraction-ratio", type=positive_float, default=0.2,
-                        help="contraction time / expansion time (default 0.2)")
-    parser.add_argument("--mass-ratio", type=positive_float, default=10.0,
-                        help="m2 / m1 (default 10)")
-    parser.add_argument("--drag-ratio", type=positive_float, default=0.1,
-                        help="mu2 / mu1 (default 0.1)")
-    parser.add_argument("--mu1", type=positive_float, default=1.0,
-                        help="drag coefficient of body 1 (default 1)")
-    parser.add_argument("--amplitude", type=positive_float, default=1.0,
-                        help="stroke length in m (default 1)")
+    add_ratio_arguments(parser)
     parser.add_argument("--rtol", type=positive_float, default=1e-11,
                         help="integration tolerance (default 1e-11)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")

@@ -22,11 +22,12 @@ Rules (DESIGN.md, "The model"):
 
 Cycle cache: in a steady state the cycle map v(0) -> v(T) is iterated on (almost) the same
 start velocity again and again. A cycle whose start velocity is within ``rtol * vfloor`` of an
-already integrated cycle of the same period (vfloor: the integrator's velocity error floor,
-``error_floor_factor(Re) A / T``) reuses that cycle's table; its end velocity and net displacement
-get the first-order correction from the cycle map's sensitivities (dv(T)/dv(0), dx(T)/dv(0)),
-so a slowly converging transient (large mass, cycle-map slope near 1) keeps converging. The
-difference is below the integrator's own local error; ``cycle_cache=False`` turns it off.
+already integrated cycle of the same period (vfloor: the velocity error floor the integrator
+itself uses for that cycle, :func:`~.integrator.error_floors`) reuses that cycle's table; its
+end velocity and net displacement get the first-order correction from the cycle map's
+sensitivities (dv(T)/dv(0), dx(T)/dv(0)), so a slowly converging transient (large mass,
+cycle-map slope near 1) keeps converging. The difference is below the integrator's own local
+error; ``cycle_cache=False`` turns it off.
 """
 
 from __future__ import annotations
@@ -41,12 +42,11 @@ from .gait import ReciprocalGait
 from .inchworm import Inchworm
 from .integrator import (
     cycle_segment,
-    error_floor_factor,
+    error_floors,
     hermite_interpolate,
     hold_segment,
     integrate_segment,
 )
-from .reynolds import effective_reynolds
 
 __all__ = ["SwimmerStepper", "CycleSummary", "StateSamples"]
 
@@ -413,8 +413,8 @@ class SwimmerStepper:
         return _Cycle(t, gait, sol.dense, x, v, v_end, disp)
 
     def _tolerance(self, gait) -> float:
-        factor = float(error_floor_factor(effective_reynolds(self._setup.model, gait)))
-        return self.rtol * factor * self._setup.amplitude / float(gait.period)
+        vfloor, _ = error_floors(self._setup.model, gait)
+        return self.rtol * float(vfloor)
 
     def _cached(self, gait, v):
         key = float(gait.period)
@@ -423,6 +423,11 @@ class SwimmerStepper:
             return None
         self._cache.move_to_end(key)
         tol = entries["tol"]
+        if tol is None:
+            # Computed when a period first repeats, not when it is stored: for a Carreau-Yasuda
+            # fluid at Re < 1, error_floors integrates a zero-Re cycle, wasted on a period used
+            # only once (a steering controller changes it every cycle).
+            tol = entries["tol"] = self._tolerance(gait)
         best = min(entries["cycles"], key=lambda e: abs(e.v0 - v))
         return best if abs(best.v0 - v) <= tol else None
 
@@ -430,7 +435,7 @@ class SwimmerStepper:
         key = float(gait.period)
         slot = self._cache.get(key)
         if slot is None:
-            slot = self._cache[key] = {"tol": self._tolerance(gait), "cycles": []}
+            slot = self._cache[key] = {"tol": None, "cycles": []}
         slot["cycles"].append(entry)
         del slot["cycles"][:-2]  # the latest two start velocities per period
         self._cache.move_to_end(key)

@@ -91,7 +91,7 @@ class SwimmerRun:
         from rclpy.executors import SingleThreadedExecutor
         from std_msgs.msg import Float64
 
-        from swimmer_sim.scripts._common import command_qos, state_qos
+        from swimmer_sim.scripts._common import command_qos, create_counted_publisher, state_qos
 
         self.tmp_path = tmp_path
         self.bag = tmp_path / "bag"
@@ -106,13 +106,10 @@ class SwimmerRun:
         # deep history: a 1 kHz burst must reach the recorder whole (sim_node keeps 10)
         deep = command_qos()
         deep.depth = 2000
-        # The graph lists a subscriber before its reader is matched with our writer, and a
-        # message published in between is lost for it (volatile): count DDS matches as well.
-        self.matched = {"/drive_frequency": 0, "/goal": 0}
-        self.command_pub = self.node.create_publisher(
-            Float64, "/drive_frequency", deep, event_callbacks=self._on_matched("/drive_frequency"))
-        self.goal_pub = self.node.create_publisher(Float64, "/goal", command_qos(),
-                                                   event_callbacks=self._on_matched("/goal"))
+        # counted: the graph lists a subscriber before its reader is matched with our writer,
+        # and a message published in between is lost for it
+        self.command_pub = create_counted_publisher(self.node, Float64, "/drive_frequency", deep)
+        self.goal_pub = create_counted_publisher(self.node, Float64, "/goal", command_qos())
         self._odom_sub = None
         self._odom_type = Odometry
         self.stopped = False
@@ -139,23 +136,17 @@ class SwimmerRun:
             listeners.add("recorder")
         self.wait_listening("/drive_frequency", listeners, 30.0)
 
-    def _on_matched(self, topic):
-        from rclpy.event_handler import PublisherEventCallbacks
-
-        def matched(status, topic=topic):
-            self.matched[topic] = status.current_count
-
-        return PublisherEventCallbacks(matched=matched)
-
     def wait_listening(self, topic, nodes, timeout=30.0):
         """Until ``nodes`` (names) subscribe to ``topic`` and every subscriber is matched."""
-        def ready():
-            infos = self.node.get_subscriptions_info_by_topic(topic)
-            names = {i.node_name for i in infos}
-            return set(nodes) <= names and self.matched[topic] >= len(infos)
+        from swimmer_sim.scripts._common import all_matched
 
-        self.wait(ready, timeout, f"{sorted(nodes)} to subscribe to {topic} (matched "
-                                  f"{self.matched[topic]})")
+        publisher = {"/drive_frequency": self.command_pub, "/goal": self.goal_pub}[topic]
+
+        def ready():
+            names = {i.node_name for i in self.node.get_subscriptions_info_by_topic(topic)}
+            return set(nodes) <= names and all_matched(publisher)
+
+        self.wait(ready, timeout, f"{sorted(nodes)} to subscribe to {topic}, all matched")
 
     def watch_odom(self):
         if self._odom_sub is None:

@@ -8,10 +8,12 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+import weakref
 
 from ..commands._common import finite_float, positive_float
 
-__all__ = ["ScriptNode", "add_common_arguments", "command_qos", "state_qos", "topic",
+__all__ = ["ScriptNode", "add_common_arguments", "all_matched", "command_qos",
+           "create_counted_publisher", "state_qos", "topic",
            "swimmer_params_from_node", "run_main", "positive_float", "finite_float"]
 
 
@@ -51,6 +53,34 @@ def state_qos():
 
     return QoSProfile(depth=100, history=HistoryPolicy.KEEP_LAST,
                       reliability=ReliabilityPolicy.RELIABLE)
+
+
+def create_counted_publisher(node, msg_type, name: str, qos):
+    """``node.create_publisher`` that also counts the subscriptions matched with it.
+
+    The ROS graph lists a subscription before the DDS reader is matched with this writer, and a
+    volatile message published in between is lost for it; :func:`all_matched` tells.
+    """
+    from rclpy.event_handler import PublisherEventCallbacks
+
+    matched = [0]
+
+    def on_matched(status):
+        matched[0] = status.current_count
+
+    publisher = node.create_publisher(msg_type, name, qos,
+                                      event_callbacks=PublisherEventCallbacks(matched=on_matched))
+    _MATCHED[publisher] = matched
+    return publisher
+
+
+_MATCHED: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def all_matched(publisher) -> bool:
+    """True when every subscription in the graph is matched (always for uncounted ones)."""
+    matched = _MATCHED.get(publisher)
+    return matched is None or matched[0] >= publisher.get_subscription_count()
 
 
 class ScriptNode:
@@ -94,8 +124,14 @@ class ScriptNode:
             self.executor.spin_once(timeout_sec=min(remaining, 0.05))
         return True
 
+    def create_publisher(self, msg_type, name: str, qos):
+        """A publisher whose DDS-level matches are counted (see :meth:`all_matched`)."""
+        return create_counted_publisher(self.node, msg_type, name, qos)
+
     def wait_for_subscribers(self, publisher, timeout: float) -> bool:
-        return self.spin_until(lambda: publisher.get_subscription_count() > 0, timeout)
+        """Spin until ``publisher`` has a subscriber and (when counted) all are matched."""
+        return self.spin_until(
+            lambda: publisher.get_subscription_count() > 0 and all_matched(publisher), timeout)
 
     def publish_reliably(self, publisher, msg, timeout: float = 2.0) -> bool:
         """Publish and wait (bounded) until every matched subscriber acknowledged it.

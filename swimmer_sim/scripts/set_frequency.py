@@ -41,8 +41,7 @@ def set_frequency(script: ScriptNode, frequency: float, namespace: str = "",
     """Publish one drive-frequency command; False if no subscriber appeared in time."""
     from std_msgs.msg import Float64
 
-    pub = script.node.create_publisher(Float64, topic(namespace, "drive_frequency"),
-                                       command_qos())
+    pub = script.create_publisher(Float64, topic(namespace, "drive_frequency"), command_qos())
     try:
         if not script.wait_for_subscribers(pub, timeout):
             return False

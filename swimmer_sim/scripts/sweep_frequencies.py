@@ -99,8 +99,8 @@ def _run(args) -> int:
         cycles: list = []
         script.node.create_subscription(Vector3Stamped, topic(args.namespace, "cycle"),
                                         cycles.append, state_qos())
-        pub = script.node.create_publisher(Float64, topic(args.namespace, "drive_frequency"),
-                                           command_qos())
+        pub = script.create_publisher(Float64, topic(args.namespace, "drive_frequency"),
+                                      command_qos())
         if not script.wait_for_subscribers(pub, args.timeout):
             print(f"sweep_frequencies: nobody subscribes to "
                   f"{topic(args.namespace, 'drive_frequency')} after {args.timeout:g} s "

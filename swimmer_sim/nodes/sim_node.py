@@ -69,11 +69,9 @@ import numpy as np
 from ..physics.stepper import SwimmerStepper
 from .swimmer_params import (
     SWIMMER_PARAMETERS,
+    NodeParameters,
     ParameterError,
     ParamSpec,
-    check_parameters,
-    coerce_integers,
-    declare_parameters,
     ignored_parameters,
     swimmer_config,
 )
@@ -106,7 +104,7 @@ NODE_PARAMETERS: tuple[ParamSpec, ...] = (
               "time, for nodes with use_sim_time", kind=bool),
 )
 
-_ALL_SPECS = {spec.name: spec for spec in (*SWIMMER_PARAMETERS, *NODE_PARAMETERS)}
+_SWIMMER_NAMES = frozenset(spec.name for spec in SWIMMER_PARAMETERS)
 _BATCH = 256          # state samples per stepper call
 _BUDGET = 0.05        # wall seconds of work per timer callback before commands are handled
 _TIMER_MIN, _TIMER_MAX = 1e-3, 1e-2
@@ -227,8 +225,8 @@ class SimNode:
         from std_srvs.srv import SetBool, Trigger
 
         node = self.node
-        self._values = declare_parameters(node, SWIMMER_PARAMETERS)
-        self._values.update(declare_parameters(node, NODE_PARAMETERS))
+        self.parameters = NodeParameters(node, (*SWIMMER_PARAMETERS, *NODE_PARAMETERS))
+        self._values = self.parameters.values      # kept current by the parameter callbacks
         config = swimmer_config(self._values)
         for name in ignored_parameters(self._values):
             node.get_logger().warning(
@@ -287,9 +285,7 @@ class SimNode:
         if not self.raw_publishing:
             node.get_logger().info("publishing message objects (raw CDR templates unavailable)")
 
-        node.add_pre_set_parameters_callback(lambda ps: coerce_integers(_ALL_SPECS, ps))
-        node.add_on_set_parameters_callback(self._validate_parameters)
-        node.add_post_set_parameters_callback(self._apply_parameters)
+        self.parameters.watch(check=self._check_parameters, apply=self._apply_parameters)
 
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._timer = None
@@ -506,33 +502,19 @@ class SimNode:
         return response
 
     # ------------------------------------------------------------------ parameters
-    def _validate_parameters(self, params):
-        from rcl_interfaces.msg import SetParametersResult
+    def _check_parameters(self, params):
+        # The frequency in force may have come from the topic, not from the drive_frequency
+        # parameter that the specs check against, so a lower max_frequency is compared here.
+        names = {p.name: p.value for p in params}
+        if "max_frequency" in names and "drive_frequency" not in names:
+            top = float(names["max_frequency"])
+            if self.stepper.requested_frequency > top:
+                raise ParameterError("max_frequency", f"{top:g} Hz is below the drive frequency "
+                                     f"in force ({self.stepper.requested_frequency:g} Hz)")
 
-        reason = check_parameters(_ALL_SPECS, params, self._values)
-        if reason is None:
-            names = {p.name: p.value for p in params}
-            if "max_frequency" in names and "drive_frequency" not in names:
-                top = float(names["max_frequency"])
-                if self.stepper.requested_frequency > top:
-                    reason = (f"parameter 'max_frequency': {top:g} Hz is below the drive "
-                              f"frequency in force ({self.stepper.requested_frequency:g} Hz)")
-        if reason is not None:
-            self.node.get_logger().warning(f"refused parameter change: {reason}")
-            return SetParametersResult(successful=False, reason=reason)
-        return SetParametersResult(successful=True)
-
-    def _apply_parameters(self, params):
-        changed = {}
-        for param in params:
-            if param.name in _ALL_SPECS:
-                value = param.value
-                if _ALL_SPECS[param.name].kind is float:
-                    value = float(value)
-                self._values[param.name] = value
-                changed[param.name] = value
+    def _apply_parameters(self, changed):
         logger = self.node.get_logger()
-        if any(name in changed for name in (s.name for s in SWIMMER_PARAMETERS)):
+        if not _SWIMMER_NAMES.isdisjoint(changed):
             self.config = swimmer_config(self._values)
             holding = self.stepper.holding
             self.stepper.set_model(self.config.model(), self.config.amplitude,

@@ -54,11 +54,9 @@ import numpy as np
 from ..control.planner import FrequencyTable, PlannerSettings, SteeringPlanner
 from .swimmer_params import (
     SWIMMER_PARAMETERS,
+    NodeParameters,
     ParameterError,
     ParamSpec,
-    check_parameters,
-    coerce_integers,
-    declare_parameters,
     swimmer_config,
 )
 
@@ -225,11 +223,9 @@ class SteerNode:
         from std_msgs.msg import Float64
 
         node = self.node
-        specs = (*SWIMMER_PARAMETERS, _max_frequency_spec(), *STEER_PARAMETERS)
-        self._specs = {spec.name: spec for spec in specs}
-        self._values = declare_parameters(node, SWIMMER_PARAMETERS)
-        self._values.update(declare_parameters(node, (_max_frequency_spec(),
-                                                      *STEER_PARAMETERS)))
+        self.parameters = NodeParameters(node, (*SWIMMER_PARAMETERS, _max_frequency_spec(),
+                                                *STEER_PARAMETERS))
+        self._values = self.parameters.values      # kept current by the parameter callbacks
         self.config = swimmer_config(self._values)
         logger = node.get_logger()
         values = self._values
@@ -266,9 +262,7 @@ class SteerNode:
         self._cycle_sub = node.create_subscription(Vector3Stamped, "cycle", self._on_cycle,
                                                    state_qos)
         self._goal_sub = node.create_subscription(Float64, "goal", self._on_goal, command_qos)
-        node.add_pre_set_parameters_callback(lambda ps: coerce_integers(self._specs, ps))
-        node.add_on_set_parameters_callback(self._validate_parameters)
-        node.add_post_set_parameters_callback(self._apply_parameters)
+        self.parameters.watch(check=self._check_parameters, apply=self._apply_parameters)
         self._last_status_key = None
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         rate = float(values["status_rate"])
@@ -339,26 +333,15 @@ class SteerNode:
         self._last_status_key = (self.planner.mode, self.planner.commanded)
 
     # ------------------------------------------------------------------ parameters
-    def _validate_parameters(self, params):
-        from rcl_interfaces.msg import SetParametersResult
+    def _check_parameters(self, params):
+        # the direction map, the planner table and the status timer are built at start-up
+        specs = self.parameters.specs
+        fixed = [p.name for p in params if p.name in specs and p.name not in _RUNTIME]
+        if fixed:
+            raise ParameterError(fixed[0], "applies at start-up only (restart the node to "
+                                           "change it)")
 
-        reason = check_parameters(self._specs, params, self._values)
-        if reason is None:
-            fixed = [p.name for p in params if p.name in self._specs and p.name not in _RUNTIME]
-            if fixed:
-                reason = (f"parameter '{fixed[0]}': applies at start-up only (restart the node "
-                          f"to change it)")
-        if reason is not None:
-            self.node.get_logger().warning(f"refused parameter change: {reason}")
-            return SetParametersResult(successful=False, reason=reason)
-        return SetParametersResult(successful=True)
-
-    def _apply_parameters(self, params):
-        changed = {}
-        for param in params:
-            if param.name in _RUNTIME:
-                self._values[param.name] = float(param.value)
-                changed[param.name] = float(param.value)
+    def _apply_parameters(self, changed):
         if "tolerance" in changed or "hysteresis" in changed:
             self.planner.settings = _settings(self._values)
             self.node.get_logger().info(

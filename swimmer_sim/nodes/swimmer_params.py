@@ -22,6 +22,9 @@ test, decide, and every refusal names the parameter: an integer given for a doub
 params file, ``ros2 param set ... 1``) is accepted and stored as a double (at start-up by
 :func:`declare_parameters`, at run time by :func:`coerce_integers`, a pre-set callback); any
 other wrong type is refused with a reason.
+
+A node declares its parameters (these and its own) through :class:`NodeParameters`, which also
+runs the run-time changes: checks, refusals with a logged reason, and the node's reaction.
 """
 
 from __future__ import annotations
@@ -45,6 +48,7 @@ __all__ = [
     "check_parameters",
     "coerce_integers",
     "ignored_parameters",
+    "NodeParameters",
 ]
 
 #: Carreau-Yasuda parameters a params file may override (NaN = the preset's value).
@@ -349,3 +353,72 @@ def coerce_integers(specs: Mapping[str, ParamSpec], params):
             param = Parameter(param.name, Parameter.Type.DOUBLE, float(param.value))
         out.append(param)
     return out
+
+
+class NodeParameters:
+    """The declared parameters of one node and their values, kept current at run time.
+
+    Declares ``specs`` (in order, so that a check may use the values declared before it) on
+    ``node`` with :func:`declare_parameters`; raises :class:`ParameterError` naming the
+    parameter for a bad start-up value. :attr:`values` maps every name to its value (doubles as
+    floats); the node reads it, the callbacks that :meth:`watch` installs update it.
+
+    Parameters
+    ----------
+    node : rclpy.node.Node
+    specs : the node's :class:`ParamSpec` s (typically :data:`SWIMMER_PARAMETERS` and its own).
+    """
+
+    def __init__(self, node, specs: Iterable[ParamSpec]):
+        specs = tuple(specs)
+        self.node = node
+        self.specs: dict[str, ParamSpec] = {spec.name: spec for spec in specs}
+        self.values: dict[str, Any] = declare_parameters(node, specs)
+        self._check = self._apply = None
+
+    def watch(self, *, check=None, apply=None):
+        """Take run-time changes through rclpy's three set-parameters callbacks.
+
+        Install this once the node can react (not before :func:`declare_parameters` has stored
+        its integer-to-double conversions, which would go through the callbacks). Integers for
+        doubles become doubles (pre-set). A change is refused, with a warning ``refused
+        parameter change: <reason>`` logged and the reason returned to the caller, when a value
+        fails its spec, the swimmer configuration no longer builds (:func:`check_parameters`)
+        or ``check(params)`` raises :class:`ParameterError` (the node's own rules; it runs only
+        when the values themselves are acceptable). An accepted change is stored in
+        :attr:`values`, then ``apply(changed)`` gets the new values of the declared parameters
+        by name.
+
+        Parameters
+        ----------
+        check : callable(list of rclpy.parameter.Parameter), optional
+        apply : callable(dict of name to value), optional
+        """
+        self._check, self._apply = check, apply
+        self.node.add_pre_set_parameters_callback(lambda ps: coerce_integers(self.specs, ps))
+        self.node.add_on_set_parameters_callback(self._on_set)
+        self.node.add_post_set_parameters_callback(self._on_changed)
+
+    def _on_set(self, params):
+        from rcl_interfaces.msg import SetParametersResult
+
+        reason = check_parameters(self.specs, params, self.values)
+        if reason is None and self._check is not None:
+            try:
+                self._check(params)
+            except ParameterError as exc:
+                reason = str(exc)
+        if reason is not None:
+            self.node.get_logger().warning(f"refused parameter change: {reason}")
+            return SetParametersResult(successful=False, reason=reason)
+        return SetParametersResult(successful=True)
+
+    def _on_changed(self, params):
+        changed = {}
+        for param in params:
+            spec = self.specs.get(param.name)
+            if spec is not None:
+                value = float(param.value) if spec.kind is float else param.value
+                self.values[param.name] = changed[param.name] = value
+        if changed and self._apply is not None:
+            self._apply(changed)

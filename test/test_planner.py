@@ -363,6 +363,22 @@ def test_wrong_fluid_reaches_every_goal_behind_without_overshooting(synovial):
     assert not missed, missed
 
 
+@pytest.mark.parametrize("m1", [2.0**-9, 2.0**-7, 2.0**-6], ids=["2^-9", "2^-7", "2^-6"])
+def test_wrong_mass_reaches_goals_both_ways(synovial, m1):
+    """Synovial m1 = 2^-8 kg model, synovial plant of another mass: the flip moves with the
+    mass (to 0.2 Hz at 2^-6 kg: the model's fastest forward frequency, 0.24 Hz, then moves the
+    swimmer backward), so forward goals need frequencies the model does not pick. Every goal,
+    0.1 and 0.3 m ahead, 0.25 and 1 m behind, is reached within 200 s of simulation time."""
+    _, table = synovial
+    missed = []
+    for goal in (0.1, 0.3, -0.25, -1.0):
+        planner = SteeringPlanner(table)
+        record = run(planner, StepperPlant("synovial", m1), [(0.0, goal)], 200.0, dt=0.04)
+        if planner.mode != "holding" or abs(record[-1][1] - goal) > 0.03:
+            missed.append((goal, planner.mode, round(record[-1][1], 4)))
+    assert not missed, missed
+
+
 def test_probes_when_no_measured_frequency_helps():
     """The model has the bands the wrong way round; the plant moves forward above 1 Hz."""
     table = toy_table()

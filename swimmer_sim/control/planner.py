@@ -71,12 +71,18 @@ does not depend on x), so it is used even where transients are long, and a landi
 within 0.8 tolerance will do. Until a measured cycle has moved the swimmer the other way, no
 plan puts the rest position beyond the goal by more than that: in a fluid whose other band is
 weak (blood in tapered arteries has < 2 mm per cycle forward) an overshoot would strand it.
-When no measured frequency takes the swimmer the needed way the planner *probes*
+While far from the goal with fewer than three such moves measured that way, it *scouts*
+(:meth:`SteeringPlanner._scout`): moves from rest at untried frequencies near the measured ones,
+so that the final approach has a trend of step sizes to go by; with many moves to go at a
+frequency whose step per cycle is unknown, it runs on at it to measure that. When no measured
+frequency takes the swimmer the needed way the planner *probes*
 (:meth:`SteeringPlanner._next_probe`): the model's band in that direction first, scaled by what
 was measured (two cycles at its fastest frequency when far; when near, one cycle at the
 frequency whose estimated move is half the distance, estimated from the trend of the measured
-one-cycle moves in log f rather than from the model's shape, which another fluid shifts), then,
-once the model was wrong there, the untried frequencies farthest from everything tried.
+one-cycle moves in log f rather than from the model's shape, which another fluid shifts); once
+a frequency of that band moved the swimmer the wrong way, deeper into the band (away from the
+model's flip: another mass or fluid moves the flip), then the untried frequencies farthest from
+everything tried.
 
 Unreachable
 -----------
@@ -287,7 +293,7 @@ class PlannerSettings:
     aim_fraction: float = 0.5
     min_step: float | None = None
     candidates_per_decade: int = 48
-    max_probes: int = 6
+    max_probes: int = 8
 
     def __post_init__(self):
         for name in ("tolerance", "rest_speed"):
@@ -975,7 +981,25 @@ class SteeringPlanner:
         direction = int(np.sign(d))
         choice = self._choose(self.x, 0.0, current=None, from_rest=True)
         if choice is not None:
-            self._start_move(choice.index, direction, probe=None)
+            i = choice.index
+            quantum = self._quanta()[i]
+            slow = (not self.model_trusted and not choice.lands
+                    and math.isnan(self._meas["step"][i]))
+            scout = self._scout(direction, d) if slow else None
+            if scout is not None:
+                self._info(f"{abs(d):.3g} m to go: one cycle at {self.frequencies[scout]:.4g} Hz"
+                           " to measure its move from rest (for the final approach)")
+                self._start_move(scout, direction, probe=scout, probe_cycles=1)
+                return
+            if slow and direction * quantum > 0 and abs(d) > 3.0 * abs(quantum):
+                # many one-cycle moves to go: run on at that frequency instead, which measures
+                # its step per cycle (the cycles after the first are not slowed by a start)
+                self._info(f"{self.frequencies[i]:.4g} Hz moves the swimmer {quantum:+.3g} m "
+                           f"per move from rest, {abs(d):.3g} m to go: running on at it to "
+                           "measure its step per cycle")
+                self._start_move(i, direction, probe=i, probe_cycles=2)
+                return
+            self._start_move(i, direction, probe=None)
             return
         if not self.model_trusted:
             probe = self._next_probe(direction, d)
@@ -1127,6 +1151,9 @@ class SteeringPlanner:
             c2 = np.where(np.isfinite(c2) & ~past(e2), c2, _BIG)
             lands |= np.any(land2, axis=1)
             rest_cost = np.minimum(rest_cost, c2.min(axis=1))
+        if from_rest:       # or one cycle, the glide to rest (about two periods), and replan
+            stop = 2.0 * T[idx1] + heuristic(e1)
+            rest_cost = np.minimum(rest_cost, np.where(np.isfinite(stop), stop, _BIG))
         cost = T[idx1] + rest_cost
         cost = np.where(np.isfinite(e1) & (np.abs(e1) < abs(e0)) & ~past(e1), cost, _BIG)
         if current is not None:     # change frequency only for a clear gain (no dithering)
@@ -1146,9 +1173,11 @@ class SteeringPlanner:
         more, the fastest (two cycles: the second measures the step per cycle); otherwise the
         one whose one-cycle move from rest to rest best fits half the distance (one cycle). The
         model's own band in that direction comes first. Once a frequency of that band has failed
-        (moved the swimmer the wrong way or not at all), the next probe is the untried
-        frequency farthest (in log f) from every frequency tried, at least 0.1 decade from a
-        failed one (one cycle).
+        (moved the swimmer the wrong way or not at all), the real band is taken to lie farther
+        from the model's flip (another fluid or mass shifts the flip): the next probe is the
+        untried frequency of the model's band 0.15 decade deeper than the deepest failure (one
+        cycle); once the band is exhausted, the untried frequency farthest (in log f) from every
+        frequency tried, at least 0.1 decade from a failed one.
         """
         if self._probes_by_dir[direction] >= self.settings.max_probes:
             return None
@@ -1172,7 +1201,11 @@ class SteeringPlanner:
                         dtype=int)
         if cand.size == 0:
             return None
-        if failed:          # explore: as far (in log f) from everything tried as possible
+        if failed:
+            deeper = self._deeper_in_band(direction, cand, failed)
+            if deeper is not None:
+                return deeper, 1
+            # explore: as far (in log f) from everything tried as possible
             far = max(cand, key=lambda i: min(abs(logf[i] - logf[j]) for j in tried))
             return int(far), 1
         ratios = []
@@ -1197,6 +1230,58 @@ class SteeringPlanner:
             return int(pool[pool.size // 2]), 1
         far = max(pool, key=lambda i: min(abs(logf[i] - logf[j]) for j in tried))
         return int(far), 1
+
+    def _scout(self, direction: int, distance: float) -> int | None:
+        """A one-cycle move that measures another step size while there is room for it.
+
+        The final approach needs the trend of the one-cycle moves over frequency, so while fewer
+        than three are measured in ``direction`` and the swimmer is far from the goal, moves
+        from rest go to untried frequencies within 0.3 decade of the measured ones: the one with
+        the smallest estimated move that is still safe, twice its estimate (and twice the
+        largest measured move) fitting in the distance less the tolerance.
+        """
+        quanta = self._quanta()
+        with np.errstate(invalid="ignore"):
+            mine = np.flatnonzero(direction * quanta > self.settings.motion_threshold)
+        if mine.size == 0 or mine.size >= 3:
+            return None
+        room = abs(distance) - self.settings.tolerance
+        if 2.0 * float(np.max(np.abs(quanta[mine]))) > room:
+            return None
+        m = self.model
+        tried = np.isfinite(self._meas["first"]) | np.isfinite(self._meas["step"])
+        cand = np.array([i for i in np.flatnonzero(~tried) if i not in self._probed
+                         and direction * m.step[i] > self.settings.motion_threshold], dtype=int)
+        if cand.size == 0:
+            return None
+        ratio = quanta[mine] / self._model_r2r[mine]
+        k = float(np.median(ratio[np.isfinite(ratio) & (ratio > 0)])) if np.any(
+            np.isfinite(ratio) & (ratio > 0)) else 1.0
+        est, near = self._estimate_quanta(cand, k * self._model_r2r[cand])
+        size = direction * est
+        ok = near & (size > self.settings.motion_threshold) & (2.0 * size <= room)
+        if not np.any(ok):
+            return None
+        return int(cand[ok][np.argmin(size[ok])])
+
+    def _deeper_in_band(self, direction: int, cand: np.ndarray, failed: list[int]) -> int | None:
+        """The candidate of the model's band (``direction``) next beyond its failed frequencies.
+
+        Depth is the distance in log f to the nearest flip of the model's direction map; the
+        next probe is the shallowest untried one at least 0.15 decade deeper than every failure.
+        """
+        m, thr = self.model, self.settings.motion_threshold
+        logf = np.log(self.frequencies)
+        sign = np.sign(np.where(np.abs(m.step) > thr, m.step, 0.0))
+        moving = np.flatnonzero(sign != 0)
+        changes = np.flatnonzero(np.diff(sign[moving]) != 0)
+        if changes.size == 0:
+            return None
+        flips = 0.5 * (logf[moving][changes] + logf[moving][changes + 1])
+        depth = np.min(np.abs(logf[:, None] - flips[None, :]), axis=1)
+        need = max(depth[j] for j in failed) + 0.15 * math.log(10.0)
+        ok = [i for i in cand if direction * m.step[i] > thr and depth[i] >= need - 1e-12]
+        return int(min(ok, key=lambda i: depth[i])) if ok else None
 
     def _estimate_quanta(self, cand: np.ndarray, scaled: np.ndarray):
         """One-cycle moves from rest to rest (m) at candidates ``cand``, from the measured ones.

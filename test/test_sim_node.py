@@ -477,9 +477,9 @@ def _start(ros_env, *args):
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 
-def _stop(proc):
+def _stop(proc, sig=signal.SIGINT):
     if proc.poll() is None:
-        proc.send_signal(signal.SIGINT)
+        proc.send_signal(sig)
         try:
             proc.wait(timeout=15)
         except subprocess.TimeoutExpired:
@@ -570,3 +570,43 @@ def test_console_script_bad_parameter_stops_start_up(ros_env):
         code, output = _stop(proc)
     assert code != 0
     assert "contraction_ratio" in output
+
+
+@pytest.mark.parametrize("sig, paused", [(signal.SIGINT, False), (signal.SIGTERM, True)],
+                         ids=["SIGINT-flooding", "SIGTERM-paused"])
+def test_console_script_signals_stop_it_with_status_0(rclpy_context, ros_env, sig, paused):
+    """A signal stops sim_node cleanly both in the middle of a flood of state samples (rclpy
+    busy converting and publishing) and while paused (no timer wakes the spin loop)."""
+    import rclpy
+    from nav_msgs.msg import Odometry
+    from rclpy.executors import SingleThreadedExecutor
+    from std_srvs.srv import SetBool
+
+    namespace = f"/signal_{uuid.uuid4().hex[:8]}"
+    proc = _start(ros_env, "-r", f"__ns:={namespace}", "-p", "real_time_factor:=0.0",
+                  "-p", "publish_rate:=1000.0", "-p", "drive_frequency:=1.0")
+    node = rclpy.create_node("signal_probe", context=rclpy_context, namespace=namespace)
+    executor = SingleThreadedExecutor(context=rclpy_context)
+    executor.add_node(node)
+    spin = lambda t: executor.spin_once(timeout_sec=t)  # noqa: E731
+    odom = []
+    try:
+        node.create_subscription(Odometry, "odom", odom.append, 100)
+        wait_for(lambda: len(odom) > 50 or proc.poll() is not None, START_TIMEOUT, spin=spin,
+                 message="odom from sim_node")
+        assert proc.poll() is None, _stop(proc)[1]
+        if paused:
+            client = node.create_client(SetBool, "pause")
+            assert client.wait_for_service(timeout_sec=10.0)
+            future = client.call_async(SetBool.Request(data=True))
+            wait_for(future.done, 10.0, spin=spin, message="the pause service")
+            assert future.result().success
+            time.sleep(0.5)
+    finally:
+        executor.shutdown(timeout_sec=1.0)
+        node.destroy_node()
+        started = time.monotonic()
+        code, output = _stop(proc, sig)
+    assert code == 0, output
+    assert "Traceback" not in output, output
+    assert time.monotonic() - started < 10.0

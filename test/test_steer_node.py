@@ -90,9 +90,9 @@ def _start(name, ros_env, *args):
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
 
 
-def _stop(proc):
+def _stop(proc, sig=signal.SIGINT):
     if proc.poll() is None:
-        proc.send_signal(signal.SIGINT)
+        proc.send_signal(sig)
         try:
             proc.wait(timeout=15)
         except subprocess.TimeoutExpired:
@@ -366,6 +366,27 @@ def test_unreachable_goal_is_reported_without_driving(rclpy_context, ros_env, go
     assert f"goal {goal:g} m unreachable: no drive frequency" in output
     assert all(f == 0.0 for _, f in probe.commands), probe.commands
     assert not cycles and x_end == 0.0
+
+
+def test_sigterm_stops_it_with_status_0(rclpy_context, ros_env):
+    """Waiting for a goal without any message (only the spin loop's timeout wakes it)."""
+    namespace = f"/steer_test_{uuid.uuid4().hex[:8]}"
+    steer = _start("steer_node", ros_env, "--params-file", str(SYNOVIAL), "-p",
+                   f"max_frequency:={MAX_FREQUENCY}", "-p", "map_samples:=8.0", "-p",
+                   "status_rate:=0.0", "-r", f"__ns:={namespace}")
+    probe = Probe(rclpy_context, namespace)
+    try:
+        wait_for(lambda: probe.status or steer.poll() is not None, START_TIMEOUT,
+                 spin=probe.spin, message="steer_node's first status")
+        assert steer.poll() is None, _stop(steer)[1]
+        time.sleep(0.5)
+    finally:
+        probe.close()
+        started = time.monotonic()
+        code, output = _stop(steer, signal.SIGTERM)
+    assert code == 0, output
+    assert "Traceback" not in output, output
+    assert time.monotonic() - started < 10.0
 
 
 def test_parameters_config_file_and_refusals(rclpy_context, tmp_path):

@@ -67,6 +67,7 @@ import time
 import numpy as np
 
 from ..physics.stepper import SwimmerStepper
+from .running import run_node
 from .swimmer_params import (
     SWIMMER_PARAMETERS,
     NodeParameters,
@@ -540,26 +541,11 @@ class SimNode:
 
 
 def main(args=None):
-    """Console script ``sim_node``: spin the simulation until Ctrl-C or shutdown."""
-    import rclpy
-    from rclpy.executors import ExternalShutdownException
+    """Console script ``sim_node``: simulate until Ctrl-C (SIGINT), SIGTERM or shutdown.
 
-    rclpy.init(args=args)
-    sim = None
-    status = 0
-    try:
-        sim = SimNode()
-        rclpy.spin(sim.node)
-    except ParameterError as exc:
-        print(f"sim_node: error: {exc}", file=sys.stderr)
-        status = 2
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if sim is not None:
-            sim.destroy()
-        rclpy.try_shutdown()
-    return status
+    Exit status 0, or 2 after a bad start-up parameter (see :func:`.running.run_node`).
+    """
+    return run_node("sim_node", SimNode, args)
 
 
 if __name__ == "__main__":

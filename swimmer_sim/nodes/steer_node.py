@@ -52,6 +52,7 @@ import time
 import numpy as np
 
 from ..control.planner import FrequencyTable, PlannerSettings, SteeringPlanner
+from .running import run_node
 from .swimmer_params import (
     SWIMMER_PARAMETERS,
     NodeParameters,
@@ -357,41 +358,9 @@ class SteerNode:
 def main(args=None):
     """Console script ``steer_node``: steer until Ctrl-C (SIGINT), SIGTERM or shutdown.
 
-    The signals only set a flag that the spin loop checks: a KeyboardInterrupt raised while
-    rclpy converts a message (Python called from C++) surfaces as a RuntimeError instead, and
-    would end the process with a traceback and exit status 1 under load.
+    Exit status 0, or 2 after a bad start-up parameter (see :func:`.running.run_node`).
     """
-    import signal
-
-    import rclpy
-    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
-    from rclpy.signals import SignalHandlerOptions
-
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    stop: list[int] = []
-    previous = {}
-    for signum in (signal.SIGINT, signal.SIGTERM):
-        previous[signum] = signal.signal(signum, lambda number, frame: stop.append(number))
-    steer = None
-    status = 0
-    try:
-        steer = SteerNode()
-        executor = SingleThreadedExecutor()
-        executor.add_node(steer.node)
-        while not stop and rclpy.ok():
-            executor.spin_once(timeout_sec=0.1)
-    except ParameterError as exc:
-        print(f"steer_node: error: {exc}", file=sys.stderr)
-        status = 2
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if steer is not None:
-            steer.destroy()
-        rclpy.try_shutdown()
-        for signum, handler in previous.items():
-            signal.signal(signum, handler)
-    return status
+    return run_node("steer_node", SteerNode, args)
 
 
 if __name__ == "__main__":

@@ -3,13 +3,20 @@
 ROS isolation: every test run gets its own ROS_DOMAIN_ID (from the process id) and
 LOCALHOST-only discovery, set before anything imports rclpy, so node subprocesses inherit it and
 concurrent runs on one machine do not see each other.
+
+Node subprocesses (the console scripts of the venv): :func:`start_node` starts one,
+:func:`wait_for_nodes` waits while they run, :meth:`NodeProcess.stop` stops one and returns its
+exit status and output; :func:`warm_kernels` compiles the physics kernels first.
 """
 
 from __future__ import annotations
 
 import os
+import signal
+import subprocess
 import sys
 import time
+from pathlib import Path
 
 import pytest
 
@@ -58,3 +65,82 @@ def rclpy_context():
         yield context
     finally:
         context.try_shutdown()
+
+
+BIN = Path(sys.executable).parent        # the venv's console scripts
+START_TIMEOUT = 60.0     # s; a fresh checkout compiles the numba kernels on first import
+
+
+class NodeProcess(subprocess.Popen):
+    """A node console script running with ``--ros-args``; stdout and stderr in one pipe."""
+
+    def __init__(self, name, env, *args):
+        super().__init__([str(BIN / name), "--ros-args", *args], env=env,
+                         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        self.name = name
+        self._output = None
+
+    def stop(self, sig=signal.SIGINT, timeout=15.0):
+        """Send ``sig`` if still running (SIGKILL after ``timeout`` s); (exit status, output).
+
+        The output is read once, when the node has exited; later calls return the same.
+        """
+        if self._output is None:
+            if self.poll() is None:
+                self.send_signal(sig)
+                try:
+                    self.wait(timeout=timeout)
+                except subprocess.TimeoutExpired:
+                    self.kill()
+                    self.wait(timeout=5)
+            self._output, _ = self.communicate(timeout=5)
+        return self.returncode, self._output
+
+
+@pytest.fixture
+def start_node(ros_env):
+    """``start_node(name, *ros_args)``: start a node console script, a :class:`NodeProcess`.
+
+    A node still running at the end of the test is stopped with SIGINT then.
+    """
+    started = []
+
+    def start(name, *args):
+        proc = NodeProcess(name, ros_env, *args)
+        started.append(proc)
+        return proc
+
+    yield start
+    for proc in started:
+        proc.stop()
+
+
+def wait_for_nodes(procs, predicate, timeout, *, spin=None, interval=0.01, message="condition"):
+    """:func:`wait_for` ``predicate`` while the node processes ``procs`` run.
+
+    A node that exits fails the wait at once, with its exit status and output.
+    """
+    def check():
+        for proc in procs:
+            if proc.poll() is not None:
+                code, output = proc.stop()
+                raise AssertionError(f"{proc.name} exited with status {code} while waiting for "
+                                     f"{message}:\n{output}")
+        return predicate()
+
+    wait_for(check, timeout, spin=spin, interval=interval, message=message)
+
+
+@pytest.fixture(scope="session")
+def warm_kernels():
+    """Compile (or load from cache) the stepper's kernels before any node subprocess starts,
+    so that a node's start-up is not a compilation (use with ``usefixtures``)."""
+    from swimmer_sim.physics import Inchworm, make_drag
+    from swimmer_sim.physics.stepper import SwimmerStepper
+
+    stepper = SwimmerStepper(Inchworm(make_drag("synovial")), frequency=1.0)
+    stepper.advance_to(1.5)
+    stepper.request_frequency(0.0)
+    stepper.advance_to(3.5)
+    stepper.request_frequency(2.0)
+    stepper.advance_to(4.0)

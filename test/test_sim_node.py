@@ -13,37 +13,19 @@ import json
 import math
 import re
 import signal
-import subprocess
-import sys
 import time
 import uuid
 from pathlib import Path
 
 import pytest
 import yaml
-from conftest import wait_for
+from conftest import START_TIMEOUT, wait_for, wait_for_nodes
 
-pytestmark = pytest.mark.ros
+pytestmark = [pytest.mark.ros, pytest.mark.usefixtures("warm_kernels")]
 
 ROOT = Path(__file__).resolve().parents[1]
 CONFIGS = sorted((ROOT / "config").glob("*.yaml"))
-SIM_NODE = Path(sys.executable).parent / "sim_node"
 M1 = 2.0**-8
-START_TIMEOUT = 60.0     # a fresh checkout compiles the numba kernels on first import
-
-
-@pytest.fixture(scope="module", autouse=True)
-def warm_kernels():
-    """Compile (or load from cache) every kernel the node uses before any node starts."""
-    from swimmer_sim.physics import Inchworm, make_drag
-    from swimmer_sim.physics.stepper import SwimmerStepper
-
-    stepper = SwimmerStepper(Inchworm(make_drag("synovial")), frequency=1.0)
-    stepper.advance_to(1.5)
-    stepper.request_frequency(0.0)
-    stepper.advance_to(3.5)
-    stepper.request_frequency(2.0)
-    stepper.advance_to(4.0)
 
 
 def orbit_net(period, fluid="synovial", m1=M1):
@@ -472,32 +454,15 @@ def test_params_file_integers_for_doubles_are_accepted(rclpy_context, tmp_path):
 
 
 # ---------------------------------------------------------------- subprocesses
-def _start(ros_env, *args):
-    return subprocess.Popen([str(SIM_NODE), "--ros-args", *args], env=ros_env,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-
-
-def _stop(proc, sig=signal.SIGINT):
-    if proc.poll() is None:
-        proc.send_signal(sig)
-        try:
-            proc.wait(timeout=15)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait(timeout=5)
-    out, err = proc.communicate(timeout=5)
-    return proc.returncode, out + err
-
-
-def test_console_script_runs_commands_and_refuses_bad_ones(rclpy_context, ros_env):
+def test_console_script_runs_commands_and_refuses_bad_ones(rclpy_context, start_node):
     import rclpy
     from geometry_msgs.msg import Vector3Stamped
     from rclpy.executors import SingleThreadedExecutor
     from std_msgs.msg import Float64
 
-    proc = _start(ros_env, "--params-file", str(ROOT / "config" / "synovial.yaml"),
-                  "-p", "real_time_factor:=0.0", "-p", "drive_frequency:=0.0",
-                  "-p", "publish_rate:=20.0")
+    proc = start_node("sim_node", "--params-file", str(ROOT / "config" / "synovial.yaml"),
+                      "-p", "real_time_factor:=0.0", "-p", "drive_frequency:=0.0",
+                      "-p", "publish_rate:=20.0")
     node = rclpy.create_node("probe", context=rclpy_context)
     executor = SingleThreadedExecutor(context=rclpy_context)
     executor.add_node(node)
@@ -506,9 +471,8 @@ def test_console_script_runs_commands_and_refuses_bad_ones(rclpy_context, ros_en
         cycles = []
         node.create_subscription(Vector3Stamped, "cycle", cycles.append, 100)
         pub = node.create_publisher(Float64, "drive_frequency", 10)
-        wait_for(lambda: pub.get_subscription_count() > 0 or proc.poll() is not None,
-                 START_TIMEOUT, spin=spin, message="sim_node to subscribe drive_frequency")
-        assert proc.poll() is None, _stop(proc)[1]
+        wait_for_nodes([proc], lambda: pub.get_subscription_count() > 0, START_TIMEOUT,
+                       spin=spin, message="sim_node to subscribe drive_frequency")
         for bad in (math.nan, -2.0, 1e9):
             pub.publish(Float64(data=bad))
         period = 2.0
@@ -520,21 +484,21 @@ def test_console_script_runs_commands_and_refuses_bad_ones(rclpy_context, ros_en
     finally:
         executor.shutdown(timeout_sec=1.0)
         node.destroy_node()
-        code, output = _stop(proc)
+        code, output = proc.stop()
     assert code == 0, output
     assert "refused drive frequency nan" in output
     assert "refused drive frequency -2.0" in output and "refused drive frequency 1000000000.0" \
         in output
 
 
-def test_clock_advances_at_real_time_factor(rclpy_context, ros_env):
+def test_clock_advances_at_real_time_factor(rclpy_context, start_node):
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
     from rosgraph_msgs.msg import Clock
 
     rtf = 4.0
-    proc = _start(ros_env, "-p", f"real_time_factor:={rtf}", "-p", "publish_rate:=50.0",
-                  "-p", "drive_frequency:=0.5", "-p", "publish_clock:=true")
+    proc = start_node("sim_node", "-p", f"real_time_factor:={rtf}", "-p", "publish_rate:=50.0",
+                      "-p", "drive_frequency:=0.5", "-p", "publish_clock:=true")
     node = rclpy.create_node("clock_probe", context=rclpy_context)
     executor = SingleThreadedExecutor(context=rclpy_context)
     executor.add_node(node)
@@ -543,16 +507,15 @@ def test_clock_advances_at_real_time_factor(rclpy_context, ros_env):
     try:
         node.create_subscription(
             Clock, "/clock", lambda m: ticks.append((time.monotonic(), stamp(m.clock))), 100)
-        wait_for(lambda: len(ticks) > 0 or proc.poll() is not None, START_TIMEOUT, spin=spin,
-                 message="the first /clock message")
-        assert proc.poll() is None, _stop(proc)[1]
+        wait_for_nodes([proc], lambda: len(ticks) > 0, START_TIMEOUT, spin=spin,
+                       message="the first /clock message")
         first = len(ticks)
         wait_for(lambda: ticks[-1][0] - ticks[first - 1][0] >= 2.0, 10.0, spin=spin,
                  message="2 s of /clock")
     finally:
         executor.shutdown(timeout_sec=1.0)
         node.destroy_node()
-        code, output = _stop(proc)
+        code, output = proc.stop()
     assert code == 0, output
     (w0, s0), (w1, s1) = ticks[first - 1], ticks[-1]
     assert (s1 - s0) / (w1 - w0) == pytest.approx(rtf, rel=0.1)
@@ -562,19 +525,20 @@ def test_clock_advances_at_real_time_factor(rclpy_context, ros_env):
                for a, b in zip(stamps, stamps[1:], strict=False))
 
 
-def test_console_script_bad_parameter_stops_start_up(ros_env):
-    proc = _start(ros_env, "-p", "contraction_ratio:=-0.2")
+def test_console_script_bad_parameter_stops_start_up(start_node):
+    proc = start_node("sim_node", "-p", "contraction_ratio:=-0.2")
     try:
         code = proc.wait(timeout=START_TIMEOUT)
     finally:
-        code, output = _stop(proc)
+        code, output = proc.stop()
     assert code != 0
     assert "contraction_ratio" in output
 
 
 @pytest.mark.parametrize("sig, paused", [(signal.SIGINT, False), (signal.SIGTERM, True)],
                          ids=["SIGINT-flooding", "SIGTERM-paused"])
-def test_console_script_signals_stop_it_with_status_0(rclpy_context, ros_env, sig, paused):
+def test_console_script_signals_stop_it_with_status_0(rclpy_context, start_node, sig,
+                                                      paused):
     """A signal stops sim_node cleanly both in the middle of a flood of state samples (rclpy
     busy converting and publishing) and while paused (no timer wakes the spin loop)."""
     import rclpy
@@ -583,8 +547,8 @@ def test_console_script_signals_stop_it_with_status_0(rclpy_context, ros_env, si
     from std_srvs.srv import SetBool
 
     namespace = f"/signal_{uuid.uuid4().hex[:8]}"
-    proc = _start(ros_env, "-r", f"__ns:={namespace}", "-p", "real_time_factor:=0.0",
-                  "-p", "publish_rate:=1000.0", "-p", "drive_frequency:=1.0")
+    proc = start_node("sim_node", "-r", f"__ns:={namespace}", "-p", "real_time_factor:=0.0",
+                      "-p", "publish_rate:=1000.0", "-p", "drive_frequency:=1.0")
     node = rclpy.create_node("signal_probe", context=rclpy_context, namespace=namespace)
     executor = SingleThreadedExecutor(context=rclpy_context)
     executor.add_node(node)
@@ -592,9 +556,8 @@ def test_console_script_signals_stop_it_with_status_0(rclpy_context, ros_env, si
     odom = []
     try:
         node.create_subscription(Odometry, "odom", odom.append, 100)
-        wait_for(lambda: len(odom) > 50 or proc.poll() is not None, START_TIMEOUT, spin=spin,
-                 message="odom from sim_node")
-        assert proc.poll() is None, _stop(proc)[1]
+        wait_for_nodes([proc], lambda: len(odom) > 50, START_TIMEOUT, spin=spin,
+                       message="odom from sim_node")
         if paused:
             client = node.create_client(SetBool, "pause")
             assert client.wait_for_service(timeout_sec=10.0)
@@ -606,7 +569,7 @@ def test_console_script_signals_stop_it_with_status_0(rclpy_context, ros_env, si
         executor.shutdown(timeout_sec=1.0)
         node.destroy_node()
         started = time.monotonic()
-        code, output = _stop(proc, sig)
+        code, output = proc.stop(sig)
     assert code == 0, output
     assert "Traceback" not in output, output
     assert time.monotonic() - started < 10.0

@@ -16,37 +16,21 @@ from __future__ import annotations
 import math
 import re
 import signal
-import subprocess
-import sys
 import time
 import uuid
 from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import wait_for
+from conftest import START_TIMEOUT, wait_for, wait_for_nodes
 
-pytestmark = pytest.mark.ros
+pytestmark = [pytest.mark.ros, pytest.mark.usefixtures("warm_kernels")]
 
 ROOT = Path(__file__).resolve().parents[1]
-BIN = Path(sys.executable).parent
 SYNOVIAL = ROOT / "config" / "synovial.yaml"
 M1 = 2.0**-8
 MAX_FREQUENCY = 5.0          # Hz: the backward band's steps peak at ~0.5 m per cycle near it
 TOLERANCE = 0.03
-START_TIMEOUT = 60.0         # a fresh checkout compiles the numba kernels on first import
-
-
-@pytest.fixture(scope="module", autouse=True)
-def warm_kernels():
-    """Compile (or load from cache) the kernels both nodes use before any node starts."""
-    from swimmer_sim.physics import Inchworm, make_drag
-    from swimmer_sim.physics.stepper import SwimmerStepper
-
-    stepper = SwimmerStepper(Inchworm(make_drag("synovial")), frequency=1.0)
-    stepper.advance_to(1.5)
-    stepper.request_frequency(0.0)
-    stepper.advance_to(3.5)
 
 
 def map_time_to_cover(dmap, distance, tolerance, points=600):
@@ -83,23 +67,6 @@ def map_time_to_cover(dmap, distance, tolerance, points=600):
 
 def stamp(s):
     return s.sec + s.nanosec * 1e-9
-
-
-def _start(name, ros_env, *args):
-    return subprocess.Popen([str(BIN / name), "--ros-args", *args], env=ros_env,
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-
-
-def _stop(proc, sig=signal.SIGINT):
-    if proc.poll() is None:
-        proc.send_signal(sig)
-        try:
-            proc.wait(timeout=15)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait(timeout=5)
-    out, _ = proc.communicate(timeout=5)
-    return proc.returncode, out
 
 
 class Probe:
@@ -149,14 +116,12 @@ class Probe:
 
     def wait_holding(self, goal, timeout, procs):
         def done():
-            for proc in procs:
-                assert proc.poll() is None, _stop(proc)[1]
             if not self.status:
                 return False
             last = self.status[-1]
             return last.message == "holding" and float(self.values(last)["goal"]) == goal
-        wait_for(done, timeout, spin=self.spin, interval=0.02,
-                 message=f"steer_node holding at goal {goal} m")
+        wait_for_nodes(procs, done, timeout, spin=self.spin, interval=0.02,
+                       message=f"steer_node holding at goal {goal} m")
         # this listener may lag behind the odom stream: catch up to the swimmer at rest
         end = self.cycles[-1][0] + self.cycles[-1][2] if self.cycles else 0.0
         wait_for(lambda: self.odom and self.odom[-1][0] > end + 0.2
@@ -196,27 +161,26 @@ def settle_time(odom, goal, tolerance, t0, t1):
     return inside
 
 
-def _nodes(ros_env, sim_args, steer_args):
+def _nodes(start_node, sim_args, steer_args):
     """sim_node and steer_node in a namespace of their own (relative topic names), so that no
     other node of the machine's ROS domain can interfere; returns (sim, steer, namespace)."""
     namespace = f"/steer_test_{uuid.uuid4().hex[:8]}"
     ns = ["-r", f"__ns:={namespace}"]
-    sim = _start("sim_node", ros_env, *sim_args, "-p", "drive_frequency:=0.0",
-                 "-p", "publish_clock:=false", "-p", "publish_rate:=50.0", *ns)
-    steer = _start("steer_node", ros_env, *steer_args, *ns)
+    sim = start_node("sim_node", *sim_args, "-p", "drive_frequency:=0.0",
+                     "-p", "publish_clock:=false", "-p", "publish_rate:=50.0", *ns)
+    steer = start_node("steer_node", *steer_args, *ns)
     return sim, steer, namespace
 
 
 def _wait_ready(probe, procs):
     def ready():
-        for proc in procs:
-            assert proc.poll() is None, _stop(proc)[1]
         return (probe.status and probe.odom
                 and probe.goal_pub.get_subscription_count() > 0)
-    wait_for(ready, START_TIMEOUT, spin=probe.spin, message="sim_node and steer_node")
+    wait_for_nodes(procs, ready, START_TIMEOUT, spin=probe.spin,
+                   message="sim_node and steer_node")
 
 
-def test_steers_to_goals_ahead_and_behind(rclpy_context, ros_env):
+def test_steers_to_goals_ahead_and_behind(rclpy_context, start_node):
     """Synovial, m1 = 2^-8 kg: +0.5 m (forward band) then -0.5 m (backward band).
 
     The forward leg runs ~15 cycles of ~4 s at real-time factor 20; the backward leg, two
@@ -231,7 +195,7 @@ def test_steers_to_goals_ahead_and_behind(rclpy_context, ros_env):
                          dict(amplitude=1.0, contraction_ratio=0.2),
                          np.geomspace(0.01, MAX_FREQUENCY, 40), refine=False, rtol=1e-8)
     common = ["--params-file", str(SYNOVIAL), "-p", f"max_frequency:={MAX_FREQUENCY}"]
-    sim, steer, namespace = _nodes(ros_env, [*common, "-p", "real_time_factor:=20.0"],
+    sim, steer, namespace = _nodes(start_node, [*common, "-p", "real_time_factor:=20.0"],
                         [*common, "-p", f"tolerance:={TOLERANCE}"])
     probe = Probe(rclpy_context, namespace)
     failure = None
@@ -264,8 +228,8 @@ def test_steers_to_goals_ahead_and_behind(rclpy_context, ros_env):
         failure = exc
     finally:
         probe.close()
-        code_steer, output = _stop(steer)
-        code_sim, sim_output = _stop(sim)
+        code_steer, output = steer.stop()
+        code_sim, sim_output = sim.stop()
     if failure is not None:
         raise AssertionError(f"{failure}\nsteer_node's log:\n{output[-5000:]}\nsim_node's log:"
                              f"\n{sim_output[-3000:]}") from failure
@@ -288,7 +252,7 @@ def test_steers_to_goals_ahead_and_behind(rclpy_context, ros_env):
 
 @pytest.mark.parametrize("fluid, m1", [("blood_tapered", M1), ("synovial", 2.0**-9)],
                          ids=["blood_tapered", "m1=2^-9"])
-def test_reaches_goal_with_a_wrong_model(rclpy_context, ros_env, fluid, m1):
+def test_reaches_goal_with_a_wrong_model(rclpy_context, start_node, fluid, m1):
     """steer_node believes synovial at m1 = 2^-8 kg; the simulation runs another swimmer.
 
     Blood (tapered arteries) moves backward at every frequency of the synovial model's bands
@@ -300,7 +264,7 @@ def test_reaches_goal_with_a_wrong_model(rclpy_context, ros_env, fluid, m1):
     steer_args = ["--params-file", str(SYNOVIAL), "-p", f"max_frequency:={MAX_FREQUENCY}"]
     sim_args = ["--params-file", str(ROOT / "config" / f"{fluid}.yaml"), "-p", f"m1:={m1!r}",
                 "-p", f"max_frequency:={MAX_FREQUENCY}", "-p", "real_time_factor:=2.0"]
-    sim, steer, namespace = _nodes(ros_env, sim_args, steer_args)
+    sim, steer, namespace = _nodes(start_node, sim_args, steer_args)
     probe = Probe(rclpy_context, namespace)
     failure = None
     try:
@@ -319,8 +283,8 @@ def test_reaches_goal_with_a_wrong_model(rclpy_context, ros_env, fluid, m1):
         failure = exc
     finally:
         probe.close()
-        code_steer, output = _stop(steer)
-        code_sim, sim_output = _stop(sim)
+        code_steer, output = steer.stop()
+        code_sim, sim_output = sim.stop()
     if failure is not None:
         raise AssertionError(f"{failure}\nsteer_node's log:\n{output[-6000:]}") from failure
     assert code_steer == 0 and code_sim == 0, output + sim_output
@@ -335,11 +299,11 @@ def test_reaches_goal_with_a_wrong_model(rclpy_context, ros_env, fluid, m1):
 
 
 @pytest.mark.parametrize("goal", [0.5, -0.5])
-def test_unreachable_goal_is_reported_without_driving(rclpy_context, ros_env, goal):
+def test_unreachable_goal_is_reported_without_driving(rclpy_context, start_node, goal):
     """Newtonian drag: no frequency moves the swimmer (scallop theorem) either way."""
     config = ["--params-file", str(ROOT / "config" / "newtonian.yaml"),
               "-p", f"max_frequency:={MAX_FREQUENCY}"]
-    sim, steer, namespace = _nodes(ros_env, [*config, "-p", "real_time_factor:=5.0"], config)
+    sim, steer, namespace = _nodes(start_node, [*config, "-p", "real_time_factor:=5.0"], config)
     probe = Probe(rclpy_context, namespace)
     try:
         _wait_ready(probe, (sim, steer))
@@ -355,8 +319,8 @@ def test_unreachable_goal_is_reported_without_driving(rclpy_context, ros_env, go
         cycles = list(probe.cycles)
     finally:
         probe.close()
-        code_steer, output = _stop(steer)
-        code_sim, _ = _stop(sim)
+        code_steer, output = steer.stop()
+        code_sim, _ = sim.stop()
     assert code_steer == 0 and code_sim == 0, output
     word = "forward" if goal > 0 else "backward"
     print(f"\nstatus: {status.message}, reason: {values['reason']}")
@@ -368,22 +332,21 @@ def test_unreachable_goal_is_reported_without_driving(rclpy_context, ros_env, go
     assert not cycles and x_end == 0.0
 
 
-def test_sigterm_stops_it_with_status_0(rclpy_context, ros_env):
+def test_sigterm_stops_it_with_status_0(rclpy_context, start_node):
     """Waiting for a goal without any message (only the spin loop's timeout wakes it)."""
     namespace = f"/steer_test_{uuid.uuid4().hex[:8]}"
-    steer = _start("steer_node", ros_env, "--params-file", str(SYNOVIAL), "-p",
-                   f"max_frequency:={MAX_FREQUENCY}", "-p", "map_samples:=8.0", "-p",
-                   "status_rate:=0.0", "-r", f"__ns:={namespace}")
+    steer = start_node("steer_node", "--params-file", str(SYNOVIAL), "-p",
+                       f"max_frequency:={MAX_FREQUENCY}", "-p", "map_samples:=8.0", "-p",
+                       "status_rate:=0.0", "-r", f"__ns:={namespace}")
     probe = Probe(rclpy_context, namespace)
     try:
-        wait_for(lambda: probe.status or steer.poll() is not None, START_TIMEOUT,
-                 spin=probe.spin, message="steer_node's first status")
-        assert steer.poll() is None, _stop(steer)[1]
+        wait_for_nodes([steer], lambda: probe.status, START_TIMEOUT, spin=probe.spin,
+                       message="steer_node's first status")
         time.sleep(0.5)
     finally:
         probe.close()
         started = time.monotonic()
-        code, output = _stop(steer, signal.SIGTERM)
+        code, output = steer.stop(signal.SIGTERM)
     assert code == 0, output
     assert "Traceback" not in output, output
     assert time.monotonic() - started < 10.0

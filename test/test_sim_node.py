@@ -535,6 +535,16 @@ def test_console_script_bad_parameter_stops_start_up(start_node):
     assert "contraction_ratio" in output
 
 
+def test_console_script_bad_params_file_exits_2(start_node, tmp_path):
+    path = tmp_path / "bad.yaml"
+    path.write_text("/**:\n  ros__parameters:\n    fluid: synovial\n    n: 1.5\n")
+    proc = start_node("sim_node", "--params-file", str(path))
+    proc.wait(timeout=START_TIMEOUT)
+    code, output = proc.stop()
+    assert code == 2, output
+    assert "sim_node: error: parameter 'n'" in output and "Traceback" not in output
+
+
 @pytest.mark.parametrize("sig, paused", [(signal.SIGINT, False), (signal.SIGTERM, True)],
                          ids=["SIGINT-flooding", "SIGTERM-paused"])
 def test_console_script_signals_stop_it_with_status_0(rclpy_context, start_node, sig,

@@ -352,6 +352,16 @@ def test_sigterm_stops_it_with_status_0(rclpy_context, start_node):
     assert time.monotonic() - started < 10.0
 
 
+def test_bad_params_file_exits_2(start_node, tmp_path):
+    path = tmp_path / "bad.yaml"
+    path.write_text("/**:\n  ros__parameters:\n    fluid: synovial\n    hysteresis: -0.1\n")
+    steer = start_node("steer_node", "--params-file", str(path))
+    steer.wait(timeout=START_TIMEOUT)
+    code, output = steer.stop()
+    assert code == 2, output
+    assert "steer_node: error: parameter 'hysteresis'" in output and "Traceback" not in output
+
+
 def test_parameters_config_file_and_refusals(rclpy_context, tmp_path):
     """In process: the shared params file, run-time goal/tolerance, refusals naming the name."""
     from rcl_interfaces.msg import ParameterType

@@ -340,8 +340,10 @@ def test_sigterm_stops_it_with_status_0(rclpy_context, start_node):
                        "status_rate:=0.0", "-r", f"__ns:={namespace}")
     probe = Probe(rclpy_context, namespace)
     try:
-        wait_for_nodes([steer], lambda: probe.status, START_TIMEOUT, spin=probe.spin,
-                       message="steer_node's first status")
+        # with status_rate 0 the one status at start-up may precede discovery: wait for the
+        # goal subscription, made once the direction map is built
+        wait_for_nodes([steer], lambda: probe.goal_pub.get_subscription_count() > 0,
+                       START_TIMEOUT, spin=probe.spin, message="steer_node to subscribe goal")
         time.sleep(0.5)
     finally:
         probe.close()

@@ -413,7 +413,9 @@ def test_analyze_cli_table_and_figure(tmp_path, capsys):
     rows = [line for line in out.splitlines() if line.strip().split(" ")[0].isdigit()]
     assert len(rows) == 7
     assert figure.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    assert np.loadtxt(csv, delimiter=",", skiprows=1).shape == (7, 6)
+    assert csv.read_text().splitlines()[0] == ("start,frequency,period,displacement,mean_speed,"
+                                               "end_velocity,predicted")
+    assert np.loadtxt(csv, delimiter=",", skiprows=1).shape == (7, 7)
     # options override the bag's custom_data
     assert cli_main(["analyze", str(bag), "--m1", "0.02", "--no-predict"]) == 0
     assert "m1 = 0.02 kg" in capsys.readouterr().out

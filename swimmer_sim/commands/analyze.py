@@ -3,8 +3,9 @@ offline prediction for each drive frequency, and optionally the figure.
 
 Table columns: cycle start (s, simulation time), frequency (Hz, 1 / period), net displacement
 of the cycle (m), mean speed (m/s), and the predicted steady-state net displacement per cycle
-(m); the CSV also has the period (s) and the COM velocity at the cycle's end (m/s). The figure (:func:`swimmer_sim.analysis.bag_analysis.plot_analysis`) shows the COM
-position and the drive frequency over time with the predictions overlaid.
+(m); the CSV also has the period (s) and the COM velocity at the cycle's end (m/s). The
+figure (:func:`swimmer_sim.analysis.bag_analysis.plot_analysis`) shows the COM position and the
+drive frequency over time with the predictions overlaid.
 
 The swimmer's parameters: the paper's defaults (``--fluid synovial``, ``--m1`` 2^-8 kg, ratios
 as in ``swimmer-sim orbit``), replaced by those stored in the bag's custom_data: the recorder

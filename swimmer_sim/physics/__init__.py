@@ -26,12 +26,12 @@ from .integrator import (
 )
 from .motility import zero_re_net_displacement, zero_re_velocity
 from .reynolds import effective_reynolds
-from .steady import PeriodicOrbit, integrate_cycles, periodic_orbit
+from .steady import STATUS_OK, PeriodicOrbit, integrate_cycles, periodic_orbit
 
 __all__ = [
     "BIOFLUID_PRESETS", "FLUID_NAMES", "CarreauYasuda", "DragLaw", "Linear", "PowerLaw",
     "make_drag", "preset", "ReciprocalGait", "Inchworm", "Segment", "SegmentSolution",
     "integrate_segment", "hermite_interpolate", "zero_re_net_displacement", "zero_re_velocity",
     "effective_reynolds", "PeriodicOrbit", "cycle_segment", "hold_segment", "integrate_cycles",
-    "periodic_orbit",
+    "periodic_orbit", "STATUS_OK",
 ]

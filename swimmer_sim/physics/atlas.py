@@ -238,7 +238,7 @@ def _concat_orbits(parts: list[PeriodicOrbit]) -> PeriodicOrbit:
     return PeriodicOrbit(v0=cat("v0"), net_displacement_per_cycle=cat("net_displacement_per_cycle"),
                          mean_speed=cat("mean_speed"), period=cat("period"),
                          reynolds=cat("reynolds"), cycle_map_slope=cat("cycle_map_slope"),
-                         iterations=max(p.iterations for p in parts))
+                         iterations=max(p.iterations for p in parts), status=cat("status"))
 
 
 def sweep_fluids(drags: Mapping[str, DragLaw], frequencies, m1,

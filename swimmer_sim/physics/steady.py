@@ -26,7 +26,11 @@ from .integrator import (
 )
 from .reynolds import effective_reynolds
 
-__all__ = ["integrate_cycles", "PeriodicOrbit", "periodic_orbit"]
+__all__ = ["integrate_cycles", "PeriodicOrbit", "periodic_orbit", "STATUS_OK"]
+
+#: :attr:`PeriodicOrbit.status` of a converged orbit.
+STATUS_OK = 0
+_STATUS_TEXT = {1: "Newton shooting did not converge"}
 
 
 def integrate_cycles(model: Inchworm, gait: ReciprocalGait, n_cycles: int, v0=0.0, *,
@@ -58,6 +62,8 @@ class PeriodicOrbit:
     reynolds : effective Reynolds number (:func:`effective_reynolds`).
     cycle_map_slope : P'(v0) in (0, 1); close to 1 means transients decay slowly.
     iterations : Newton iterations used (the largest over the batch).
+    status : int array, :data:`STATUS_OK` (0) where the orbit converged; elsewhere the
+        results are NaN and :meth:`messages` says why.
     """
 
     v0: np.ndarray
@@ -67,10 +73,25 @@ class PeriodicOrbit:
     reynolds: np.ndarray
     cycle_map_slope: np.ndarray
     iterations: int
+    status: np.ndarray
+
+    @property
+    def converged(self) -> np.ndarray:
+        """True where the orbit converged."""
+        return np.asarray(self.status) == STATUS_OK
+
+    def messages(self) -> np.ndarray:
+        """Per point: None where converged, else why not (an object array like the batch)."""
+        status = np.asarray(self.status)
+        out = np.empty(status.shape, dtype=object)
+        for index, code in np.ndenumerate(status):
+            text = _STATUS_TEXT.get(int(code), f"status {code}")
+            out[index] = None if code == STATUS_OK else text
+        return out
 
 
 def periodic_orbit(model: Inchworm, gait: ReciprocalGait, *, rtol=1e-11, v0_guess=0.0,
-                   max_iter=50) -> PeriodicOrbit:
+                   max_iter=50, on_failure: str = "raise") -> PeriodicOrbit:
     """Periodic steady state by Newton shooting on the cycle map.
 
     Parameters
@@ -82,6 +103,9 @@ def periodic_orbit(model: Inchworm, gait: ReciprocalGait, *, rtol=1e-11, v0_gues
         level (10 rtol times that floor); the first-order effect of the last correction is
         added to the reported displacement.
     v0_guess : starting COM velocity; 0 is the zero-Re value at the cycle start (r' = 0).
+    on_failure : ``"raise"`` (a RuntimeError naming the first point that did not converge) or
+        ``"nan"`` (NaN results there, with :attr:`PeriodicOrbit.status` saying so; one bad
+        point of a sweep loses nothing else).
 
     Returns
     -------
@@ -89,11 +113,14 @@ def periodic_orbit(model: Inchworm, gait: ReciprocalGait, *, rtol=1e-11, v0_gues
     """
     if not 0 < rtol < 1:
         raise ValueError(f"rtol must be in (0, 1), got {rtol}")
+    if on_failure not in ("raise", "nan"):
+        raise ValueError(f"on_failure must be 'raise' or 'nan', got {on_failure!r}")
     reynolds = effective_reynolds(model, gait)
     vfloor, xfloor = error_floors(model, gait)
     shape, dp, flat = flatten_batch(model, gait, v0_guess, reynolds, vfloor, xfloor)
     m1, mass_ratio, mu1, drag_ratio, period, amp, ratio, guess, ref, vff, xff = flat
     out = np.empty((4, m1.size))
+    status = np.zeros(m1.size, dtype=int)
     worst = 0
     for i in range(m1.size):
         v0, net, slope, iterations, ok = _kernels.periodic(
@@ -101,12 +128,16 @@ def periodic_orbit(model: Inchworm, gait: ReciprocalGait, *, rtol=1e-11, v0_gues
             mass_ratio[i] * m1[i], period[i], amp[i], ratio[i], rtol, bool(ref[i] < 1.0),
             vff[i], xff[i], guess[i], max_iter)
         if not ok:
-            raise RuntimeError(f"periodic_orbit: no convergence in {max_iter} Newton iterations "
-                               f"(m1 = {m1[i]} kg, period = {period[i]} s)")
+            if on_failure == "raise":
+                raise RuntimeError(f"periodic_orbit: no convergence in {max_iter} Newton "
+                                   f"iterations (m1 = {m1[i]} kg, period = {period[i]} s)")
+            v0 = net = slope = np.nan
+            status[i] = 1
         out[:, i] = v0, net, slope, iterations
         worst = max(worst, int(iterations))
     v0, net, slope, _ = out.reshape(4, *shape)
     period_b = np.broadcast_to(gait.period, shape).astype(float)
     return PeriodicOrbit(v0=v0, net_displacement_per_cycle=net, mean_speed=net / period_b,
                          period=period_b, reynolds=np.broadcast_to(reynolds, shape).copy(),
-                         cycle_map_slope=slope, iterations=worst)
+                         cycle_map_slope=slope, iterations=worst,
+                         status=status.reshape(shape))

@@ -74,7 +74,7 @@ class StepperPlant:
     """sim_node's physics: a SwimmerStepper of the given fluid and mass."""
 
     def __init__(self, fluid="synovial", m1=M1, report_end_velocity=True):
-        from swimmer_sim.nodes.swimmer_params import swimmer_config
+        from swimmer_sim.config import swimmer_config
         from swimmer_sim.physics.stepper import SwimmerStepper
 
         self.report_end_velocity = report_end_velocity
@@ -145,8 +145,8 @@ def toy_step(f, forward=True, backward=True):
 @pytest.fixture(scope="module")
 def synovial():
     """(DirectionMap, FrequencyTable) of the synovial swimmer at m1 = 2^-8 kg up to 5 Hz."""
+    from swimmer_sim.config import swimmer_config
     from swimmer_sim.nodes.steer_node import build_direction_map
-    from swimmer_sim.nodes.swimmer_params import swimmer_config
 
     return build_direction_map(swimmer_config(dict(fluid="synovial", m1=M1)), MAX_FREQUENCY)
 
@@ -262,8 +262,8 @@ def test_goal_behind_without_a_backward_band_is_unreachable():
 @pytest.mark.parametrize("fluid, beta, m1", [("newtonian", None, M1), ("power", 0.5, 2.0**-20)],
                          ids=["newtonian", "power-law, low Re"])
 def test_scallop_fluids_are_unreachable_both_ways(fluid, beta, m1):
+    from swimmer_sim.config import swimmer_config
     from swimmer_sim.nodes.steer_node import build_direction_map
-    from swimmer_sim.nodes.swimmer_params import swimmer_config
 
     config = swimmer_config(dict(fluid=fluid, beta=beta if beta else math.nan, m1=m1))
     _, table = build_direction_map(config, MAX_FREQUENCY, samples=12)
@@ -307,7 +307,7 @@ def test_nominal_model_reaches_both_goals_and_stays_on_the_model(synovial, repor
                          ids=["blood_tapered", "m1=2^-9", "m1=2^-7"])
 def test_learns_when_the_model_is_wrong(synovial, fluid, m1, goal):
     """Synovial m1 = 2^-8 kg model, another swimmer in the plant: the goal is still reached."""
-    from swimmer_sim.nodes.swimmer_params import swimmer_config
+    from swimmer_sim.config import swimmer_config
     from swimmer_sim.physics.gait import ReciprocalGait
     from swimmer_sim.physics.integrator import cycle_segment, integrate_segment
     from swimmer_sim.physics.steady import periodic_orbit

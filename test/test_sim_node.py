@@ -427,8 +427,8 @@ def test_config_files_start_the_node(rclpy_context, path):
     ("publish_rate: 0.0", "publish_rate"), ("n: 1.5", "n"),
 ])
 def test_bad_params_file_names_the_parameter(rclpy_context, tmp_path, text, name):
+    from swimmer_sim.config import ParameterError
     from swimmer_sim.nodes.sim_node import SimNode
-    from swimmer_sim.nodes.swimmer_params import ParameterError
 
     path = tmp_path / "bad.yaml"
     path.write_text("/**:\n  ros__parameters:\n    fluid: synovial\n    " + text + "\n")

@@ -369,8 +369,8 @@ def test_parameters_config_file_and_refusals(rclpy_context, tmp_path):
     from rcl_interfaces.msg import ParameterType
     from rclpy.parameter import Parameter
 
+    from swimmer_sim.config import ParameterError
     from swimmer_sim.nodes.steer_node import SteerNode
-    from swimmer_sim.nodes.swimmer_params import ParameterError
 
     path = ROOT / "config" / "steer_synovial.yaml"
     steer = SteerNode(context=rclpy_context, cli_args=["--ros-args", "--params-file", str(path),

@@ -14,7 +14,7 @@ import signal
 import sys
 from collections.abc import Callable
 
-from .swimmer_params import ParameterError
+from ..config import ParameterError
 
 __all__ = ["run_node", "WAKE_SECONDS"]
 
@@ -31,7 +31,7 @@ def run_node(name: str, make: Callable[[], object], args=None) -> int:
     ----------
     name : the console script's name, at the start of an error message.
     make : builds the node: an object with ``node`` (the rclpy Node) and ``destroy()``. It may
-        raise :class:`~.swimmer_params.ParameterError` for a bad start-up parameter.
+        raise :class:`~swimmer_sim.config.ParameterError` for a bad start-up parameter.
     args : command-line arguments for ``rclpy.init`` (None: ``sys.argv``).
 
     Returns

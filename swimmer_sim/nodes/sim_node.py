@@ -38,7 +38,7 @@ Services
 
 Parameters
 ----------
-Swimmer and fluid (see :mod:`.swimmer_params`): fluid, beta, eta0, eta_inf, lam, a, n, m1,
+Swimmer and fluid (see :mod:`swimmer_sim.config`): fluid, beta, eta0, eta_inf, lam, a, n, m1,
 mass_ratio, mu1, drag_ratio, amplitude, contraction_ratio. A change at run time applies at the
 next cycle boundary (at once during a hold). Node: max_frequency, drive_frequency (initial
 frequency; setting it at run time is the same as a command on the topic), publish_rate (state
@@ -66,16 +66,16 @@ import time
 
 import numpy as np
 
-from ..physics.stepper import SwimmerStepper
-from .running import run_node
-from .swimmer_params import (
+from ..config import (
     SWIMMER_PARAMETERS,
-    NodeParameters,
     ParameterError,
     ParamSpec,
     ignored_parameters,
     swimmer_config,
 )
+from ..physics.stepper import SwimmerStepper
+from .running import run_node
+from .swimmer_params import NodeParameters
 
 __all__ = ["SimNode", "NODE_PARAMETERS", "main"]
 
@@ -198,7 +198,7 @@ class SimNode:
         by itself and :meth:`advance_samples` drives the simulation (for tests and embedding).
     node_name, namespace : of the rclpy node.
 
-    Raises :class:`~.swimmer_params.ParameterError` (naming the parameter) for bad start-up
+    Raises :class:`~swimmer_sim.config.ParameterError` (naming the parameter) for bad start-up
     parameters.
     """
 

@@ -4,7 +4,7 @@ In a Carreau-Yasuda fluid the sign of the inchworm's net displacement per cycle 
 drive frequency (paper, sec. "Inchworm in a Carreau-Yasuda Fluid", and the Discussion: "the
 direction of motion can be controlled by the period of oscillation"); this node steers with
 that single actuated degree of freedom. It reads the swimmer and fluid parameters of sim_node
-(:mod:`.swimmer_params`, so one params file configures both), computes the swimmer's direction
+(:mod:`swimmer_sim.config`, so one params file configures both), computes the swimmer's direction
 map up to ``max_frequency`` (periodic orbits, :mod:`swimmer_sim.physics.atlas`), and leaves
 every decision to :class:`swimmer_sim.control.planner.SteeringPlanner`.
 
@@ -32,7 +32,7 @@ Topics (relative names, so a namespace gives many swimmers)
 
 Parameters
 ----------
-The swimmer and fluid (:data:`.swimmer_params.SWIMMER_PARAMETERS`) and ``max_frequency`` as for
+The swimmer and fluid (:data:`swimmer_sim.config.SWIMMER_PARAMETERS`) and ``max_frequency`` as for
 sim_node, then: goal (m, NaN = none), tolerance (m), hysteresis (m), min_frequency (Hz, the
 low end of the direction map), map_samples (log-spaced frequencies of the map before
 refinement), rest_speed (m/s), max_cycle_map_slope, status_rate (Hz). ``goal``, ``tolerance``
@@ -51,15 +51,10 @@ import time
 
 import numpy as np
 
+from ..config import SWIMMER_PARAMETERS, ParameterError, ParamSpec, swimmer_config
 from ..control.planner import FrequencyTable, PlannerSettings, SteeringPlanner
 from .running import run_node
-from .swimmer_params import (
-    SWIMMER_PARAMETERS,
-    NodeParameters,
-    ParameterError,
-    ParamSpec,
-    swimmer_config,
-)
+from .swimmer_params import NodeParameters
 
 __all__ = ["STEER_PARAMETERS", "SteerNode", "build_direction_map", "main"]
 
@@ -109,7 +104,7 @@ def build_direction_map(config, max_frequency: float, *, min_frequency: float = 
 
     Parameters
     ----------
-    config : :class:`~.swimmer_params.SwimmerConfig`
+    config : :class:`~swimmer_sim.config.SwimmerConfig`
     max_frequency, min_frequency : range of drive frequencies, Hz.
     samples : log-spaced frequencies sampled before refinement.
     rtol : integration tolerance of each orbit (1e-8 gives net displacements to ~1e-8 m).
@@ -199,7 +194,7 @@ class SteerNode:
     context, cli_args, parameter_overrides : passed to ``rclpy.node.Node``.
     node_name, namespace : of the rclpy node.
 
-    Raises :class:`~.swimmer_params.ParameterError` (naming the parameter) for bad start-up
+    Raises :class:`~swimmer_sim.config.ParameterError` (naming the parameter) for bad start-up
     parameters.
     """
 

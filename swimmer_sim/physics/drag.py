@@ -29,6 +29,7 @@ __all__ = [
     "preset",
     "make_drag",
     "FLUID_NAMES",
+    "CUSTOM_CARREAU_YASUDA",
 ]
 
 
@@ -252,7 +253,11 @@ BIOFLUID_PRESETS: dict[str, dict] = {
                "(paper Table 1)"),
 }
 
-#: Every fluid name accepted by :func:`make_drag` and the command line.
+#: A Carreau-Yasuda fluid of one's own: :func:`make_drag` needs all five parameters.
+CUSTOM_CARREAU_YASUDA = "carreau_yasuda"
+
+#: The named fluids (the command line's choices); :func:`make_drag` also takes
+#: :data:`CUSTOM_CARREAU_YASUDA`.
 FLUID_NAMES = ("newtonian", "power", *BIOFLUID_PRESETS)
 
 
@@ -273,7 +278,16 @@ def preset(name: str, **overrides) -> CarreauYasuda:
 
 
 def make_drag(fluid: str, beta=None, **overrides) -> DragLaw:
-    """Drag law by fluid name: ``newtonian``, ``power`` (needs ``beta``) or a Table 1 preset."""
+    """Drag law by fluid name: ``newtonian``, ``power`` (needs ``beta``), a Table 1 preset
+    (``overrides`` replace its parameters) or ``carreau_yasuda`` (needs all of ``eta0, eta_inf,
+    lam, a, n`` in ``overrides``)."""
+    if fluid == CUSTOM_CARREAU_YASUDA:
+        given = {k: v for k, v in overrides.items() if v is not None}
+        missing = [k for k in ("eta0", "eta_inf", "lam", "a", "n") if k not in given]
+        if missing or set(given) - {"eta0", "eta_inf", "lam", "a", "n"}:
+            raise ValueError("fluid 'carreau_yasuda' needs eta0, eta_inf, lam, a and n "
+                             f"(missing: {', '.join(missing) or 'none'})")
+        return CarreauYasuda(name=CUSTOM_CARREAU_YASUDA, **given)
     if fluid == "newtonian":
         return Linear()
     if fluid == "power":

@@ -1,0 +1,6 @@
+# Two synovial-fluid swimmers of equal mass that differ in their drag ratio mu2/mu1: one shared
+# drive frequency steers them to goals of opposite sign (swimmer-sim fleet-check checks it).
+fluid: synovial
+swimmers:
+  - {name: s1, m1: 0.00390625, drag_ratio: 0.1, goal: 0.3}
+  - {name: s2, m1: 0.00390625, drag_ratio: 0.5, goal: -0.2}

@@ -1,4 +1,7 @@
-"""Periodic steady state: closed forms, brute force, convergence, symmetry, accuracy grid."""
+"""Periodic steady state: closed forms, brute force, frozen reference, convergence, symmetry."""
+
+import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -88,34 +91,109 @@ def test_orbit_agrees_with_brute_force_integration_from_rest(fluid, beta, m1, pe
     assert float(cycles[-1].com_velocity) == pytest.approx(float(orbit.v0), rel=1e-8, abs=1e-12)
 
 
-def accuracy_cases():
-    masses = 2.0 ** np.array([-16.0, -8.0, 0.0, 6.0])
-    for name, params in BIOFLUID_PRESETS.items():
-        yield name, preset(name), masses, params["lam"] * np.array([0.01, 1.0, 100.0])
-    for beta in [0.25, 0.5, 2.0, 3.0]:
-        yield f"power{beta}", PowerLaw(beta), masses, np.array([1.0])
-
+REFERENCE = json.loads((Path(__file__).parent / "data" / "orbit_reference.json").read_text())
 
 #: Above this effective Reynolds number the cycle map's slope is 1 - O(1/Re) and rounding errors
 #: are amplified by ~Re; the accuracy statement below is made up to it.
 MAX_REYNOLDS = 1e5
 
 
+def reference_rows(section):
+    rows = REFERENCE[section]
+    if section == "maps":
+        rows = [row for case in rows for row in case["rows"]]
+    return [row for row in rows if row["reynolds"] <= MAX_REYNOLDS]
+
+
+def batch_of(rows):
+    """One batched model and gait for frozen rows of one fluid (and beta)."""
+    first = rows[0]
+    column = {key: np.array([row[key] for row in rows]) for key in first if key != "fluid"}
+    model = Inchworm(make_drag(first["fluid"], first["beta"]), m1=column["m1"],
+                     mass_ratio=column["mass_ratio"], mu1=column["mu1"],
+                     drag_ratio=column["drag_ratio"])
+    return model, ReciprocalGait(column["period"], column["amplitude"],
+                                 column["contraction_ratio"])
+
+
+def by_fluid(rows):
+    groups = {}
+    for row in rows:
+        groups.setdefault((row["fluid"], row["beta"]), []).append(row)
+    return groups
+
+
+def contract(net, amplitude):
+    """The accuracy claim: 1e-9 |net| + 1e-11 A (double precision over a 1 m stroke)."""
+    return 1e-9 * np.abs(net) + 1e-11 * amplitude
+
+
 @pytest.mark.slow
-@pytest.mark.parametrize("label,drag,masses,periods", list(accuracy_cases()),
-                         ids=[case[0] for case in accuracy_cases()])
-def test_tightening_tolerances_100x_changes_net_by_less_than_1e9(label, drag, masses, periods):
-    """The accuracy claim: |change| <= 1e-9 |net| + 1e-11 A (1e-11 m: double precision over a
-    1 m stroke), for every case with Re <= 1e5."""
-    model = Inchworm(drag, m1=masses[:, None])
-    gait = ReciprocalGait(periods[None, :])
-    default = periodic_orbit(model, gait).net_displacement_per_cycle
-    tight = periodic_orbit(model, gait, rtol=1e-13).net_displacement_per_cycle
-    reynolds = effective_reynolds(model, gait)
-    bound = 1e-9 * np.abs(tight) + 1e-11 * 1.0
-    ok = (np.abs(default - tight) <= bound) | (reynolds > MAX_REYNOLDS)
-    assert ok.all(), (f"{label}: changes {np.abs(default - tight)[~ok]} at "
-                      f"Re {reynolds[~ok]}, nets {tight[~ok]}")
+@pytest.mark.parametrize("section", ["accuracy", "bench", "mixed", "maps"])
+def test_orbits_agree_with_the_frozen_tight_reference(section):
+    """Every frozen orbit (the grid of the accuracy claim, the benchmark grid, the direction
+    maps and 200 random designs; Re <= 1e5) within 1e-9 |net| + 1e-11 A of the reference, whose
+    own uncertainty (its change from rtol 1e-12 to 1e-13, ``reference_spread``) is allowed for:
+    it exceeds the claim only where Re approaches 1e5."""
+    for (fluid, beta), rows in by_fluid(reference_rows(section)).items():
+        model, gait = batch_of(rows)
+        net = periodic_orbit(model, gait).net_displacement_per_cycle
+        ref = np.array([row["net_displacement_per_cycle"] for row in rows])
+        spread = np.array([row["reference_spread"] for row in rows])
+        bound = contract(ref, gait.amplitude) + 2 * spread
+        bad = np.abs(net - ref) > bound
+        assert not bad.any(), (f"{fluid} {beta}: {np.abs(net - ref)[bad]} > {bound[bad]} at "
+                               f"m1 {model.m1[bad]}, T {gait.period[bad]}")
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("section", ["accuracy", "mixed"])
+def test_tightening_the_tolerance_100x_changes_net_by_less_than_the_claim(section):
+    for (fluid, beta), rows in by_fluid(reference_rows(section)).items():
+        model, gait = batch_of(rows)
+        default = periodic_orbit(model, gait).net_displacement_per_cycle
+        tight = periodic_orbit(model, gait, rtol=1e-11).net_displacement_per_cycle
+        bound = contract(tight, gait.amplitude)
+        bad = np.abs(default - tight) > bound
+        assert not bad.any(), (f"{fluid} {beta}: {np.abs(default - tight)[bad]} > {bound[bad]}")
+
+
+@pytest.mark.parametrize("fluid,beta,m1,period", [
+    ("synovial", None, 2.0**-8, 5.395), ("synovial", None, 1.0, 0.2), ("power", 2.0, 2.0**-4, 1.0),
+    ("power", 0.5, 1.0, 1.0), ("blood_tapered", None, 2.0**-12, 3.313),
+])
+def test_result_does_not_depend_on_the_first_guess(fluid, beta, m1, period):
+    model = Inchworm(make_drag(fluid, beta), m1=m1)
+    gait = ReciprocalGait(period)
+    auto = periodic_orbit(model, gait)
+    scale = float(gait.amplitude / gait.period)
+    for guess in (-2.0 * scale, 0.0, 0.7 * scale):
+        other = periodic_orbit(model, gait, v0_guess=guess)
+        assert float(other.net_displacement_per_cycle) == pytest.approx(
+            float(auto.net_displacement_per_cycle), rel=1e-12, abs=1e-15)
+        assert float(other.v0) == pytest.approx(float(auto.v0), rel=1e-12, abs=1e-15 * scale)
+
+
+def test_failed_points_are_nan_with_a_reason_and_the_others_kept(monkeypatch):
+    from swimmer_sim.physics import _collocation
+
+    solve = _collocation.solve_orbits
+
+    def failing_second(*args):
+        solve(*args)
+        args[-1][1, :3] = 0.0
+        args[-1][1, 3] = _collocation.STATUS_NO_NEWTON
+
+    monkeypatch.setattr(_collocation, "solve_orbits", failing_second)
+    model = Inchworm(preset("synovial"), m1=np.array([2.0**-4, 2.0**-3, 2.0**-2]))
+    orbit = periodic_orbit(model, ReciprocalGait(1.0), on_failure="nan")
+    assert list(orbit.converged) == [True, False, True]
+    assert np.isnan(orbit.net_displacement_per_cycle[1]) and np.isnan(orbit.v0[1])
+    assert np.isfinite(orbit.net_displacement_per_cycle[[0, 2]]).all()
+    assert orbit.messages()[1] == _collocation.STATUS_TEXT[_collocation.STATUS_NO_NEWTON]
+    assert orbit.messages()[0] is None
+    with pytest.raises(RuntimeError, match="did not converge.*m1 = 0.125 kg"):
+        periodic_orbit(model, ReciprocalGait(1.0))
 
 
 @pytest.mark.parametrize("drag", [PowerLaw(0.5), PowerLaw(2.0), preset("synovial"),
@@ -141,28 +219,22 @@ def test_small_mass_orbit_tends_to_zero_re_limit():
     assert gaps[-1] < 1e-3 * abs(limit)
 
 
-def test_batch_equals_single_orbits():
+@pytest.mark.parametrize("drag", [PowerLaw(0.5), preset("synovial")], ids=["power0.5", "synovial"])
+def test_batch_equals_single_orbits(drag):
     masses = np.array([2.0**-12, 2.0**-3, 2.0**2])
-    batch = periodic_orbit(Inchworm(PowerLaw(0.5), m1=masses), ReciprocalGait(1.0))
+    periods = np.array([0.5, 1.0, 7.0])
+    batch = periodic_orbit(Inchworm(drag, m1=masses[:, None]), ReciprocalGait(periods[None, :]))
     for i, m1 in enumerate(masses):
-        single = periodic_orbit(Inchworm(PowerLaw(0.5), m1=m1), ReciprocalGait(1.0))
-        assert float(batch.net_displacement_per_cycle[i]) == float(
-            single.net_displacement_per_cycle)
+        for j, period in enumerate(periods):
+            single = periodic_orbit(Inchworm(drag, m1=m1), ReciprocalGait(period))
+            assert float(batch.net_displacement_per_cycle[i, j]) == pytest.approx(
+                float(single.net_displacement_per_cycle), rel=1e-12, abs=1e-16)
 
 
 def test_reynolds_number_definition_for_linear_drag():
     model = Inchworm(Linear(), m1=0.5)
     # Re = tau / T with tau = M / (mu1 + mu2), the exact time constant of eq. (linear_com).
     assert float(effective_reynolds(model, ReciprocalGait(2.0))) == pytest.approx(5.5 / 1.1 / 2.0)
-
-
-def test_shooting_terminates_where_the_residual_sits_above_the_noise_estimate():
-    """Regression: power law 2 at m1 = 2^-6, 2^-5 kg (v0 ~ 3 m/s) once stalled at rtol 1e-11."""
-    model = Inchworm(PowerLaw(2.0), m1=2.0 ** np.array([-6.0, -5.0]))
-    tight = periodic_orbit(model, ReciprocalGait(1.0), rtol=1e-11)
-    loose = periodic_orbit(model, ReciprocalGait(1.0), rtol=1e-9)
-    np.testing.assert_allclose(tight.net_displacement_per_cycle,
-                               loose.net_displacement_per_cycle, rtol=1e-7)
 
 
 def test_bad_tolerance_is_refused():

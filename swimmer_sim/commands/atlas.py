@@ -50,8 +50,9 @@ def add_arguments(parser):
                         help="linearly spaced frequencies (default: log-spaced)")
     parser.add_argument("--no-refine", action="store_true",
                         help="report sampled flips/best frequencies without extra orbits")
-    parser.add_argument("--rtol", type=positive_float, default=1e-11,
-                        help="integration tolerance (default 1e-11)")
+    parser.add_argument("--rtol", type=positive_float, default=None,
+                        help="target relative error of each orbit's net displacement "
+                             "(default: periodic_orbit's, 1e-9)")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.add_argument("--plot", metavar="FILE", help="also draw the map to a PNG file")
 
@@ -71,7 +72,7 @@ def run(args) -> int:
     if args.fmax <= args.fmin:
         fail(f"argument --fmax: must be > --fmin ({args.fmin:g}), "
                             f"got {args.fmax:g}")
-    if not 0 < args.rtol < 1e-3:
+    if args.rtol is not None and not 0 < args.rtol < 1e-3:
         fail(f"argument --rtol: must be in (0, 1e-3), got {args.rtol:g}")
     if args.plot is not None:
         parent = os.path.dirname(os.path.abspath(args.plot))
@@ -84,7 +85,8 @@ def run(args) -> int:
     spacing = np.linspace if args.linear else np.geomspace
     freqs = spacing(args.fmin, args.fmax, args.num)
     gait_kwargs = dict(amplitude=args.amplitude, contraction_ratio=args.contraction_ratio)
-    dmap = direction_map(model, gait_kwargs, freqs, refine=not args.no_refine, rtol=args.rtol)
+    tolerance = {} if args.rtol is None else {"rtol": args.rtol}
+    dmap = direction_map(model, gait_kwargs, freqs, refine=not args.no_refine, **tolerance)
     if args.plot is not None:
         from ..analysis.figures import plot_direction_map
 

@@ -37,7 +37,7 @@ from .drag import DragLaw
 from .gait import ReciprocalGait
 from .inchworm import Inchworm
 from .motility import zero_re_net_displacement
-from .steady import PeriodicOrbit, periodic_orbit
+from .steady import DEFAULT_RTOL, PeriodicOrbit, periodic_orbit
 
 __all__ = [
     "DEFAULT_ZERO_TOL",
@@ -77,7 +77,7 @@ def _check_frequencies(frequencies) -> np.ndarray:
 
 
 def net_displacement(model: Inchworm, frequencies, gait_kwargs: Mapping | None = None, *,
-                     rtol: float = 1e-11, zero_re: bool = False) -> np.ndarray:
+                     rtol: float = DEFAULT_RTOL, zero_re: bool = False) -> np.ndarray:
     """Net COM displacement per cycle (m) on the periodic orbit at each drive frequency.
 
     Parameters
@@ -89,7 +89,7 @@ def net_displacement(model: Inchworm, frequencies, gait_kwargs: Mapping | None =
     gait_kwargs : mapping, optional
         Other :class:`ReciprocalGait` arguments (``amplitude``, ``contraction_ratio``).
     rtol : float
-        Integration tolerance.
+        Target relative error of each orbit's net displacement (:func:`periodic_orbit`).
     zero_re : bool
         Use the zero-Reynolds limit (the motility map) instead of the orbit at the model's mass.
     """
@@ -165,7 +165,7 @@ class Sweep:
 
 
 def sweep(model: Inchworm, frequencies, m1, gait_kwargs: Mapping | None = None, *,
-          label: str = "", rtol: float = 1e-11,
+          label: str = "", rtol: float = DEFAULT_RTOL,
           progress: Callable[[int], None] | None = None, chunk: int | None = None) -> Sweep:
     """Periodic orbits over the grid frequencies x masses for one fluid.
 
@@ -182,7 +182,7 @@ def sweep(model: Inchworm, frequencies, m1, gait_kwargs: Mapping | None = None, 
     label : str
         Name stored in the result.
     rtol : float
-        Integration tolerance.
+        Target relative error of each orbit's net displacement (:func:`periodic_orbit`).
     progress : callable, optional
         Called with the number of orbits just finished, once per batch, e.g. ``tqdm.update``.
     chunk : int, optional
@@ -242,7 +242,7 @@ def _concat_orbits(parts: list[PeriodicOrbit]) -> PeriodicOrbit:
 
 
 def sweep_fluids(drags: Mapping[str, DragLaw], frequencies, m1,
-                 gait_kwargs: Mapping | None = None, *, rtol: float = 1e-11,
+                 gait_kwargs: Mapping | None = None, *, rtol: float = DEFAULT_RTOL,
                  progress: Callable[[int], None] | None = None,
                  **model_kwargs) -> dict[str, Sweep]:
     """:func:`sweep` for several fluids: the grid fluid x frequency x mass.
@@ -285,7 +285,7 @@ def sign_changes(y, atol: float = 0.0) -> np.ndarray:
 
 
 def refine_sign_change(fn: Callable[[float], float], a: float, b: float, *, log: bool = True,
-                       xtol: float = 1e-6, fa: float | None = None,
+                       xtol: float = 1e-9, fa: float | None = None,
                        fb: float | None = None) -> float:
     """The zero of ``fn`` between ``a`` and ``b`` (where its sign differs), by Brent's method.
 
@@ -488,7 +488,7 @@ def _refine_best(net_fn, f, mean, index, direction, xtol):
 
 def direction_map_from_function(net_fn: Callable[[np.ndarray], np.ndarray], frequencies, *,
                                 refine: bool = True, atol: float = 0.0,
-                                xtol: float = 1e-6, best_xtol: float = 1e-3) -> DirectionMap:
+                                xtol: float = 1e-9, best_xtol: float = 1e-3) -> DirectionMap:
     """Direction map of any net-displacement function of the drive frequency.
 
     Parameters
@@ -565,8 +565,8 @@ def direction_map_from_function(net_fn: Callable[[np.ndarray], np.ndarray], freq
 
 
 def direction_map(model: Inchworm, gait_kwargs: Mapping | None, frequencies, *,
-                  refine: bool = True, zero_tol: float = DEFAULT_ZERO_TOL, rtol: float = 1e-11,
-                  zero_re: bool = False) -> DirectionMap:
+                  refine: bool = True, zero_tol: float = DEFAULT_ZERO_TOL,
+                  rtol: float = DEFAULT_RTOL, zero_re: bool = False) -> DirectionMap:
     """Direction map of one swimmer over drive frequency (periodic orbits).
 
     Parameters
@@ -584,7 +584,7 @@ def direction_map(model: Inchworm, gait_kwargs: Mapping | None, frequencies, *,
     zero_tol : float
         |net| <= zero_tol * amplitude counts as no motion.
     rtol : float
-        Integration tolerance of each orbit.
+        Target relative error of each orbit's net displacement (:func:`periodic_orbit`).
     zero_re : bool
         Map the zero-Reynolds limit (m1 -> 0, the motility map) instead.
 

@@ -3,9 +3,11 @@
 The COM velocity obeys a scalar ODE whose right-hand side decreases in v, so the cycle map
 P: v(0) -> v(T) is increasing with slope P' = exp(int dF/dv / M dt) in (0, 1): a contraction
 with a unique fixed point, the periodic orbit (the paper, "The solution to eq. dynamics_com is
-periodic"). It is found by Newton's method on P(v0) - v0 = 0 with P' from the variational
-equation; each iteration costs one cycle. (Running cycles from rest instead converges like
-P'^k, which at large mass is hundreds of cycles.)
+periodic"). :func:`periodic_orbit` solves for it as one periodic boundary-value problem,
+collocated over the whole cycle (:mod:`._collocation`): about a thousand drag evaluations for
+an orbit, where running cycles from rest converges like P'^k (hundreds of cycles at large
+mass) and shooting integrates a cycle per Newton step. :func:`integrate_cycles` runs cycles
+from a given start (transients).
 """
 
 from __future__ import annotations
@@ -14,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import _kernels
+from . import _collocation, _kernels
 from .gait import ReciprocalGait
 from .inchworm import Inchworm
 from .integrator import (
@@ -29,8 +31,15 @@ from .reynolds import effective_reynolds
 __all__ = ["integrate_cycles", "PeriodicOrbit", "periodic_orbit", "STATUS_OK"]
 
 #: :attr:`PeriodicOrbit.status` of a converged orbit.
-STATUS_OK = 0
-_STATUS_TEXT = {1: "Newton shooting did not converge"}
+STATUS_OK = _collocation.STATUS_OK
+_STATUS_TEXT = _collocation.STATUS_TEXT
+#: Default target relative error of the net displacement per cycle.
+DEFAULT_RTOL = 1e-9
+#: Power laws with beta < 1 below this Re go to shooting (see :func:`periodic_orbit`).
+SHOOTING_REYNOLDS = 0.5
+#: Tolerance of that shooting (its own, SDIRK local-error scale).
+SHOOTING_RTOL = 1e-11
+_TABLEAU = _collocation.radau_tableau(_collocation.STAGES)
 
 
 def integrate_cycles(model: Inchworm, gait: ReciprocalGait, n_cycles: int, v0=0.0, *,
@@ -61,7 +70,8 @@ class PeriodicOrbit:
     period : s.
     reynolds : effective Reynolds number (:func:`effective_reynolds`).
     cycle_map_slope : P'(v0) in (0, 1); close to 1 means transients decay slowly.
-    iterations : Newton iterations used (the largest over the batch).
+    iterations : Newton iterations used (the largest over the batch; collocation counts one
+        per correction of the whole cycle).
     status : int array, :data:`STATUS_OK` (0) where the orbit converged; elsewhere the
         results are NaN and :meth:`messages` says why.
     """
@@ -90,19 +100,22 @@ class PeriodicOrbit:
         return out
 
 
-def periodic_orbit(model: Inchworm, gait: ReciprocalGait, *, rtol=1e-11, v0_guess=0.0,
-                   max_iter=50, on_failure: str = "raise") -> PeriodicOrbit:
-    """Periodic steady state by Newton shooting on the cycle map.
+def periodic_orbit(model: Inchworm, gait: ReciprocalGait, *, rtol=DEFAULT_RTOL,
+                   v0_guess=None, on_failure: str = "raise") -> PeriodicOrbit:
+    """Periodic steady state by collocation of the whole cycle (:mod:`._collocation`).
 
     Parameters
     ----------
-    model, gait : the swimmer and its gait; parameters may be arrays (one orbit per element).
-    rtol : local error tolerance of each cycle's integration. The fixed point is iterated until
-        the Newton correction is below ``1e-3 * rtol`` of the velocity error floor, or, after
-        the first Newton step, until the residual v(T) - v(0) is at the integration's noise
-        level (10 rtol times that floor); the first-order effect of the last correction is
-        added to the reported displacement.
-    v0_guess : starting COM velocity; 0 is the zero-Re value at the cycle start (r' = 0).
+    model, gait : the swimmer and its gait; parameters may be arrays (one orbit per element,
+        each solved on its own: a batch gives the same numbers as single calls).
+    rtol : target relative error of the net displacement per cycle, with a floor of
+        ``1e-2 rtol`` times the amplitude: the mesh is refined until every piece's error
+        estimate is within that. At the default, 1e-9, the net displacement agrees with the
+        tight reference of ``test/data/orbit_reference.json`` to ``1e-9 |net| + 1e-11 A`` and
+        changes by less than that when rtol is tightened 100x (``test/test_steady.py``).
+    v0_guess : COM velocity (m/s) to start Newton's method from (a uniform motion); None
+        starts from the zero-Re motion where Re < 1, else from the uniform motion whose
+        cycle-mean drag vanishes. The result does not depend on it beyond rounding.
     on_failure : ``"raise"`` (a RuntimeError naming the first point that did not converge) or
         ``"nan"`` (NaN results there, with :attr:`PeriodicOrbit.status` saying so; one bad
         point of a sweep loses nothing else).
@@ -110,34 +123,44 @@ def periodic_orbit(model: Inchworm, gait: ReciprocalGait, *, rtol=1e-11, v0_gues
     Returns
     -------
     PeriodicOrbit
+
+    Notes
+    -----
+    Power laws with beta < 1 at Re < 0.5, and any orbit the collocation does not resolve, are
+    found by Newton shooting on the SDIRK cycle map instead (each stage a bracketed scalar
+    root, which converges on the infinite-slope kink such an orbit sits on).
     """
     if not 0 < rtol < 1:
         raise ValueError(f"rtol must be in (0, 1), got {rtol}")
     if on_failure not in ("raise", "nan"):
         raise ValueError(f"on_failure must be 'raise' or 'nan', got {on_failure!r}")
     reynolds = effective_reynolds(model, gait)
-    vfloor, xfloor = error_floors(model, gait)
-    shape, dp, flat = flatten_batch(model, gait, v0_guess, reynolds, vfloor, xfloor)
-    m1, mass_ratio, mu1, drag_ratio, period, amp, ratio, guess, ref, vff, xff = flat
-    out = np.empty((4, m1.size))
-    status = np.zeros(m1.size, dtype=int)
-    worst = 0
-    for i in range(m1.size):
-        v0, net, slope, iterations, ok = _kernels.periodic(
-            model.drag.kind, dp[i], mu1[i], drag_ratio[i] * mu1[i], m1[i],
-            mass_ratio[i] * m1[i], period[i], amp[i], ratio[i], rtol, bool(ref[i] < 1.0),
-            vff[i], xff[i], guess[i], max_iter)
-        if not ok:
-            if on_failure == "raise":
-                raise RuntimeError(f"periodic_orbit: no convergence in {max_iter} Newton "
-                                   f"iterations (m1 = {m1[i]} kg, period = {period[i]} s)")
-            v0 = net = slope = np.nan
-            status[i] = 1
-        out[:, i] = v0, net, slope, iterations
-        worst = max(worst, int(iterations))
-    v0, net, slope, _ = out.reshape(4, *shape)
+    vfloor, sfloor = error_floors(model, gait)
+    guess = 0.0 if v0_guess is None else v0_guess
+    shape, dp, flat = flatten_batch(model, gait, guess, reynolds, vfloor, sfloor)
+    m1, mass_ratio, mu1, drag_ratio, period, amp, ratio, guess, ref, vff, sff = flat
+    kind = model.drag.kind
+    kinks = np.array([_collocation.kink_substitution(kind, row) for row in dp]).reshape(-1, 2)
+    q_kink, kink_power = np.ascontiguousarray(kinks[:, 0]), np.ascontiguousarray(kinks[:, 1])
+    stiff = ref < 1.0
+    shoot = (kind == _kernels.POWER) & (dp[:, 0] < 1.0) & (ref < SHOOTING_REYNOLDS)
+    out = np.empty((m1.size, 5))
+    _collocation.solve_orbits(
+        kind, np.ascontiguousarray(dp), mu1, drag_ratio * mu1, m1, mass_ratio * m1, period,
+        amp, ratio, ref * period, stiff, guess, v0_guess is not None, rtol, 1e-2 * amp,
+        q_kink, kink_power, shoot, SHOOTING_RTOL, vff, sff, *_TABLEAU,
+        2, 50, 24, out)
+    status = out[:, 3].astype(int)
+    failed = status != STATUS_OK
+    if failed.any():
+        if on_failure == "raise":
+            i = int(np.flatnonzero(failed)[0])
+            raise RuntimeError(f"periodic_orbit: {_STATUS_TEXT[status[i]]} (m1 = {m1[i]} kg, "
+                               f"period = {period[i]} s)")
+        out[failed, :3] = np.nan
+    v0, net, slope = (out[:, j].reshape(shape) for j in range(3))
     period_b = np.broadcast_to(gait.period, shape).astype(float)
     return PeriodicOrbit(v0=v0, net_displacement_per_cycle=net, mean_speed=net / period_b,
                          period=period_b, reynolds=np.broadcast_to(reynolds, shape).copy(),
-                         cycle_map_slope=slope, iterations=worst,
-                         status=status.reshape(shape))
+                         cycle_map_slope=np.clip(slope, 0.0, 1.0),
+                         iterations=int(out[:, 4].max()), status=status.reshape(shape))

@@ -1,0 +1,718 @@
+"""Compiled periodic collocation: the steady state of eq. dynamics_com as one boundary problem.
+
+The periodic orbit v(t) = v(t + T) of ``M v' = F(t, v)`` is approximated on a mesh of pieces
+[t_k, t_k+1] of [0, T] by polynomials of degree s in a piece variable tau in [0, 1], collocated
+at the s right Radau points (Radau IIA: L-stable, stiffly accurate, order 2s - 1 at the mesh
+points). The unknowns are the velocities at all collocation points; the last point of each
+piece is the start of the next, and the last point of the last piece is v(T) = v(0). Newton's
+method on all of them at once costs one drag evaluation per point and iteration; its linear
+algebra is an s x s solve per piece plus a scalar periodic closure, because the pieces are
+coupled only through their start values (a cyclic affine recursion, whose product of slopes
+is the discrete cycle map's derivative P').
+
+Where a body velocity u = x1' or x2' crosses zero, a power law (beta not an odd integer) is
+not smooth: F has a term |u|^beta. There the mesh breaks at the crossing t*, and the two
+pieces that meet there use t = t* +- H |tau'|^q (tau' the distance from t* in tau), with q
+chosen so that |t - t*|^beta is a polynomial in tau: the orbit is then smooth in tau on both
+sides, and collocation keeps its order. The crossing moves as the orbit converges; it is
+re-located from the orbit (Newton's step on u(t*) = 0) until it stays put. The collocation
+point at t* itself has zero weight (dt/dtau = 0), so the infinite drag slope there never
+enters Newton's matrix.
+
+Each piece is checked by the Legendre coefficients of its polynomial (the two highest against
+the velocity tolerance: the error of the interior values, which is what the net displacement
+integrates) and by a Gauss quadrature of the drag along the polynomial against the Radau sum
+(what the piece's end value misses, which the cycle map amplifies by 1 / (1 - P')); a piece
+that fails either is split, and the orbit re-solved from its interpolant.
+
+Units: SI; times in s, velocities in m/s, forces in N.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+from scipy.special import roots_jacobi
+
+from ._kernels import CARREAU, POWER, eta_slope, gait_shape, periodic, zero_re
+
+#: Collocation points per piece.
+STAGES = 8
+#: Largest number of pieces of one orbit.
+MAX_PIECES = 2048
+#: Piece kinds: an ordinary piece, one that ends at a zero of a body velocity (t* at its
+#: end), one that starts at one.
+PLAIN, TO_KINK, FROM_KINK = 0, 1, 2
+
+STATUS_OK, STATUS_NO_NEWTON, STATUS_MESH, STATUS_NONFINITE = 0, 1, 2, 3
+STATUS_TEXT = {
+    STATUS_OK: "ok",
+    STATUS_NO_NEWTON: "Newton's method on the collocation equations did not converge",
+    STATUS_MESH: "the mesh did not resolve the orbit within the piece and pass limits",
+    STATUS_NONFINITE: "non-finite values in the collocation equations",
+}
+
+_EPS = 2.220446049250313e-16
+
+
+def radau_tableau(s: int):
+    """Right Radau points ``c`` (c_s = 1), the Radau IIA matrix ``A``; for the s + 1 points
+    (0, c_1, .., c_s), their barycentric weights and the matrix taking values to Legendre
+    coefficients on [0, 1]; and s + 2 Gauss-Legendre points and weights on [0, 1]."""
+    x = roots_jacobi(s - 1, 1.0, 0.0)[0] if s > 1 else np.empty(0)
+    c = np.concatenate([(x + 1.0) / 2.0, [1.0]])
+    g, gw = np.polynomial.legendre.leggauss(s + 2)
+    g, gw = (g + 1.0) / 2.0, gw / 2.0
+    a = np.zeros((s, s))
+    for i in range(s):
+        tau = c[i] * g
+        for j in range(s):
+            basis = np.ones_like(tau)
+            for k in range(s):
+                if k != j:
+                    basis *= (tau - c[k]) / (c[j] - c[k])
+            a[i, j] = c[i] * gw @ basis
+    points = np.concatenate([[0.0], c])
+    bary = np.array([1.0 / np.prod([points[j] - points[k] for k in range(s + 1) if k != j])
+                     for j in range(s + 1)])
+    vander = np.polynomial.legendre.legvander(2.0 * points - 1.0, s)
+    to_legendre = np.linalg.inv(vander)
+    gx, gw = np.polynomial.legendre.leggauss(s + 2)
+    return c, a, points, bary, to_legendre, (gx + 1.0) / 2.0, gw / 2.0
+
+
+def kink_substitution(kind: int, dp) -> tuple[float, float]:
+    """How the mesh meets a zero of a body velocity u: (q, p), the power q of the piece
+    substitution there (0: no special piece) and the exponent p of the non-smooth term |u|^p
+    of the drag.
+
+    Power laws: p = beta, and q is the smallest integer up to 8 with q beta an integer (then
+    |t - t*|^beta is a polynomial in the piece variable), else ceil(2 / beta); odd-integer
+    exponents are polynomials (no special piece). Carreau-Yasuda: the term |u|^a u, p = 1 + a,
+    only C^2 or smoother for a >= 1 but amplified by the cycle map at large Re, gets an
+    aligned breakpoint (q = 1) unless a is an even integer (analytic) or p > 4.
+    """
+    if kind == POWER:
+        beta = float(dp[0])
+        if beta == round(beta) and round(beta) % 2 == 1:
+            return 0.0, 0.0
+        for q in range(1, 9):
+            if abs(q * beta - round(q * beta)) < 1e-9:
+                return float(q), beta
+        return float(math.ceil(2.0 / beta)), beta
+    if kind == CARREAU:
+        a = float(dp[3])
+        if (a == round(a) and round(a) % 2 == 0) or 1.0 + a > 4.0:
+            return 0.0, 0.0
+        return 1.0, 1.0 + a
+    return 0.0, 0.0
+
+
+@njit(cache=True)
+def _phi(kind, q, tau):
+    """Time fraction of the piece at piece variable tau, and its derivative d/dtau."""
+    if kind == FROM_KINK:
+        return tau**q, q * tau ** (q - 1.0) if tau > 0.0 else (1.0 if q == 1.0 else 0.0)
+    if kind == TO_KINK:
+        r = 1.0 - tau
+        return 1.0 - r**q, q * r ** (q - 1.0) if r > 0.0 else (1.0 if q == 1.0 else 0.0)
+    return tau, 1.0
+
+
+@njit(cache=True)
+def _phi_inverse(kind, q, x):
+    """Piece variable tau of the time fraction x in [0, 1]."""
+    x = min(max(x, 0.0), 1.0)
+    if kind == FROM_KINK:
+        return x ** (1.0 / q)
+    if kind == TO_KINK:
+        return 1.0 - (1.0 - x) ** (1.0 / q)
+    return x
+
+
+@njit(cache=True)
+def _solve_small(m, rhs1, rhs2, n):
+    """Solve m x = rhs1 and m y = rhs2 (n x n, Gaussian elimination, partial pivoting)."""
+    a = m.copy()
+    x = rhs1.copy()
+    y = rhs2.copy()
+    for col in range(n):
+        piv = col
+        best = abs(a[col, col])
+        for r in range(col + 1, n):
+            if abs(a[r, col]) > best:
+                best = abs(a[r, col])
+                piv = r
+        if piv != col:
+            for cc in range(n):
+                a[col, cc], a[piv, cc] = a[piv, cc], a[col, cc]
+            x[col], x[piv] = x[piv], x[col]
+            y[col], y[piv] = y[piv], y[col]
+        d = a[col, col]
+        for r in range(col + 1, n):
+            f = a[r, col] / d
+            if f != 0.0:
+                for cc in range(col + 1, n):
+                    a[r, cc] -= f * a[col, cc]
+                x[r] -= f * x[col]
+                y[r] -= f * y[col]
+    for r in range(n - 1, -1, -1):
+        sx = x[r]
+        sy = y[r]
+        for cc in range(r + 1, n):
+            sx -= a[r, cc] * x[cc]
+            sy -= a[r, cc] * y[cc]
+        x[r] = sx / a[r, r]
+        y[r] = sy / a[r, r]
+    return x, y
+
+
+@njit(cache=True)
+def _layout(tb, kinds, qs, n_pieces, c, period, amplitude, ratio, weight, rd):
+    """Collocation weights dt/dtau and shape rates r' at every point of the mesh."""
+    s = c.size
+    for k in range(n_pieces):
+        h = tb[k + 1] - tb[k]
+        for i in range(s):
+            x, dx = _phi(kinds[k], qs[k], c[i])
+            weight[k, i] = h * dx
+            rd[k, i] = gait_shape((tb[k] + x * h) / period, period, amplitude, ratio)[1]
+
+
+@njit(cache=True)
+def _evaluate(kind, dp, mu1, mu2, l1, l2, v, rd, n_pieces, force, slope, mag, smear):
+    """Drag force F, its slope dF/dv and the size of its terms mu1|eta1| + mu2|eta2|.
+
+    Within ``smear`` (m/s) of a body's zero velocity the slope is the secant over +-smear:
+    an infinite slope there (a power law with beta < 1) would pin the value for good, where
+    Newton has to move it across (0 turns this off).
+    """
+    s = v.shape[1]
+    for k in range(n_pieces):
+        for i in range(s):
+            u1 = v[k, i] + l1 * rd[k, i]
+            u2 = v[k, i] - l2 * rd[k, i]
+            e1, s1 = eta_slope(kind, dp, u1)
+            e2, s2 = eta_slope(kind, dp, u2)
+            if abs(u1) < smear:
+                s1 = (eta_slope(kind, dp, u1 + smear)[0]
+                      - eta_slope(kind, dp, u1 - smear)[0]) / (2.0 * smear)
+            if abs(u2) < smear:
+                s2 = (eta_slope(kind, dp, u2 + smear)[0]
+                      - eta_slope(kind, dp, u2 - smear)[0]) / (2.0 * smear)
+            force[k, i] = -mu1 * e1 - mu2 * e2
+            slope[k, i] = -mu1 * s1 - mu2 * s2
+            mag[k, i] = mu1 * abs(e1) + mu2 * abs(e2)
+
+
+@njit(cache=True)
+def _residual(v, force, mag, weight, n_pieces, a, total, res):
+    """Collocation residuals E = V - v_start - A (w F) / M; returns max |E| over its rounding
+    level (8 ulps of the terms that make it up): at or below 1 nothing more can be gained."""
+    s = v.shape[1]
+    worst = 0.0
+    for k in range(n_pieces):
+        start = v[k - 1, s - 1] if k > 0 else v[n_pieces - 1, s - 1]
+        for i in range(s):
+            acc = 0.0
+            size = abs(v[k, i]) + abs(start)
+            for j in range(s):
+                term = a[i, j] * weight[k, j] / total
+                if term != 0.0:
+                    acc += term * force[k, j]
+                    size += abs(term) * mag[k, j]
+            e = v[k, i] - start - acc
+            res[k, i] = e
+            scaled = abs(e) / (8.0 * _EPS * size + 1e-300)
+            if not scaled <= worst:
+                worst = scaled if math.isfinite(scaled) else math.inf
+    return worst
+
+
+@njit(cache=True)
+def _newton_step(slope, res, weight, n_pieces, a, total, step, work_x, work_z):
+    """The Newton correction of all collocation values (cyclic affine recursion).
+
+    Columns are scaled by sigma = 1 / (1 + w |F_v| / M), so that a large or infinite drag
+    slope pins its value instead of overflowing. Returns the discrete cycle-map slope (the
+    product of the pieces' end-value sensitivities).
+    """
+    s = slope.shape[1]
+    m = np.empty((s, s))
+    rhs = np.empty(s)
+    ones = np.ones(s)
+    sigma = np.empty(s)
+    ds = np.empty(s)
+    for k in range(n_pieces):
+        for j in range(s):
+            w = weight[k, j]
+            d = slope[k, j] / total
+            if w == 0.0:
+                sigma[j], ds[j] = 1.0, 0.0
+            elif math.isinf(d):
+                sigma[j], ds[j] = 0.0, -1.0 / w
+            else:
+                sigma[j] = 1.0 / (1.0 + w * abs(d))
+                ds[j] = d * sigma[j]
+        for i in range(s):
+            for j in range(s):
+                m[i, j] = -a[i, j] * weight[k, j] * ds[j]
+            m[i, i] += sigma[i]
+            rhs[i] = -res[k, i]
+        x, z = _solve_small(m, rhs, ones, s)
+        for j in range(s):
+            work_x[k, j] = sigma[j] * x[j]
+            work_z[k, j] = sigma[j] * z[j]
+    # d_{k+1} = a_k + b_k d_k around the cycle; d_0 = d_K.
+    alpha = 0.0
+    beta = 1.0
+    for k in range(n_pieces):
+        alpha = work_x[k, s - 1] + work_z[k, s - 1] * alpha
+        beta *= work_z[k, s - 1]
+    d = alpha / (1.0 - beta)
+    for k in range(n_pieces):
+        for i in range(s):
+            step[k, i] = work_x[k, i] + work_z[k, i] * d
+        d = step[k, s - 1]
+    return beta
+
+
+@njit(cache=True)
+def _interpolate(points, bary, start, values, tau):
+    """The polynomial through (0, start), (c_i, values_i) at tau in [0, 1] (barycentric)."""
+    num = 0.0
+    den = 0.0
+    n = points.size
+    for j in range(n):
+        diff = tau - points[j]
+        y = start if j == 0 else values[j - 1]
+        if diff == 0.0:
+            return y
+        w = bary[j] / diff
+        num += w * y
+        den += w
+    return num / den
+
+
+@njit(cache=True)
+def _uniform_velocity(kind, dp, mu1, mu2, l1, l2, rd, weight, n_pieces, b):
+    """The constant velocity whose cycle-mean drag is zero (the large-Re limit of the orbit)."""
+    s = rd.shape[1]
+    lo = math.inf
+    hi = -math.inf
+    for k in range(n_pieces):
+        for i in range(s):
+            a1 = -l1 * rd[k, i]
+            a2 = l2 * rd[k, i]
+            lo = min(lo, min(a1, a2))
+            hi = max(hi, max(a1, a2))
+    v = 0.5 * (lo + hi)
+    for _ in range(100):
+        g = 0.0
+        dg = 0.0
+        for k in range(n_pieces):
+            for i in range(s):
+                e1, s1 = eta_slope(kind, dp, v + l1 * rd[k, i])
+                e2, s2 = eta_slope(kind, dp, v - l2 * rd[k, i])
+                g += weight[k, i] * b[i] * (mu1 * e1 + mu2 * e2)
+                dg += weight[k, i] * b[i] * (mu1 * s1 + mu2 * s2)
+        if g == 0.0:
+            return v
+        if g > 0.0:
+            hi = v
+        else:
+            lo = v
+        new = v - g / dg if math.isfinite(dg) and dg > 0.0 else math.nan
+        if not (lo < new < hi):
+            new = 0.5 * (lo + hi)
+        if abs(new - v) <= 4.0 * _EPS * abs(v) + 1e-300 or hi - lo <= 4.0 * _EPS * abs(v):
+            return new
+        v = new
+    return v
+
+
+@njit(cache=True)
+def _initial_mesh(period, join, tau, n_initial, tb):
+    """Breakpoints 0 < .. < join < .. < T; with a relaxation time ``tau`` << T, each stroke's
+    first pieces grow geometrically from tau: the jump of the third derivative of r at a
+    stroke start leaves a layer of that width in the orbit. Returns the number of pieces."""
+    n = 0
+    tb[0] = 0.0
+    for half in range(2):
+        t0 = 0.0 if half == 0 else join
+        t1 = join if half == 0 else period
+        length = t1 - t0
+        pos = t0
+        if 0.0 < tau < 0.05 * length:
+            piece = tau
+            while pos + 2.5 * piece < t0 + length / n_initial:
+                n += 1
+                pos += piece
+                tb[n] = pos
+                piece *= 4.0
+        for k in range(n_initial):
+            n += 1
+            tb[n] = pos + (t1 - pos) * (k + 1) / n_initial
+        tb[n] = t1
+    return n
+
+
+@njit(cache=True)
+def _value_at(t, tb, kinds, qs, n, v, points, bary, hint):
+    """The orbit's velocity at time t in [0, T] from its piece polynomials; the piece index
+    search starts at ``hint`` (returns (value, piece))."""
+    s = v.shape[1]
+    k = min(max(hint, 0), n - 1)
+    while k < n - 1 and t > tb[k + 1]:
+        k += 1
+    while k > 0 and t < tb[k]:
+        k -= 1
+    start = v[k - 1, s - 1] if k > 0 else v[n - 1, s - 1]
+    tau = _phi_inverse(kinds[k], qs[k], (t - tb[k]) / (tb[k + 1] - tb[k]))
+    return _interpolate(points, bary, start, v[k], tau), k
+
+
+@njit(cache=True)
+def _find_crossing(k, start, v, rd, tb, kinds, qs, c, points, bary, l1, l2, period, amplitude,
+                   ratio):
+    """Time in piece k where a body velocity changes sign (and which body: 1 or 2), or -1."""
+    s = c.size
+    h = tb[k + 1] - tb[k]
+    rd_start = rd[k - 1, s - 1] if k > 0 else 0.0
+    prev1 = start + l1 * rd_start
+    prev2 = start - l2 * rd_start
+    tau_prev = 0.0
+    for i in range(s):
+        u1 = v[k, i] + l1 * rd[k, i]
+        u2 = v[k, i] - l2 * rd[k, i]
+        body = 0
+        if prev1 * u1 < 0.0:
+            body = 1
+        elif prev2 * u2 < 0.0:
+            body = 2
+        if body > 0:
+            lo, hi = tau_prev, c[i]
+            ulo = prev1 if body == 1 else prev2
+            for _b in range(80):
+                mid = 0.5 * (lo + hi)
+                vm = _interpolate(points, bary, start, v[k], mid)
+                x = _phi(kinds[k], qs[k], mid)[0]
+                rdm = gait_shape((tb[k] + x * h) / period, period, amplitude, ratio)[1]
+                um = vm + l1 * rdm if body == 1 else vm - l2 * rdm
+                if um * ulo > 0.0:
+                    lo, ulo = mid, um
+                else:
+                    hi = mid
+                if hi - lo <= 4.0 * _EPS:
+                    break
+            x = _phi(kinds[k], qs[k], 0.5 * (lo + hi))[0]
+            return tb[k] + x * h, body
+        prev1, prev2, tau_prev = u1, u2, c[i]
+    return -1.0, 0
+
+
+@njit(cache=True)
+def solve_orbit(kind, dp, mu1, mu2, m1, m2, period, amplitude, ratio, tau, stiff, v_guess,
+                has_guess, rtol, xfloor, q_kink, kink_power, c, a, points, bary, to_legendre,
+                gx, gw,
+                n_initial, max_newton, max_passes, diag):
+    """Periodic orbit of one swimmer by collocation; see the module docstring.
+
+    Parameters: drag ``kind`` and parameters ``dp``; mu1, mu2 (N per unit eta); m1, m2 (kg);
+    the gait's period (s), amplitude (m) and contraction ratio; the relaxation time ``tau`` (s)
+    and whether the orbit is ``stiff`` (Re < 1: start from the zero-Re motion, grade the mesh
+    at the stroke starts), else start from the uniform motion, or from ``v_guess`` (m/s) with
+    ``has_guess``; ``rtol`` and ``xfloor`` (m): the target error of the net displacement is
+    about rtol (|net| + xfloor); ``q_kink`` and ``kink_power`` from
+    :func:`kink_substitution`; the tableau of
+    :func:`radau_tableau`; ``n_initial`` pieces per stroke to start with; iteration limits.
+    ``diag`` (shape (MAX_PIECES + 1, 2)) receives the final mesh (column 0) and each piece's
+    error over its allowance (column 1).
+
+    Returns (v0, net, slope, status, n_pieces, newton_iterations, evaluations).
+    """
+    s = c.size
+    total = m1 + m2
+    l1, l2 = m2 / total, m1 / total
+    b = a[s - 1].copy()
+    join = period / (1.0 + ratio)
+    cap = MAX_PIECES
+    tb = np.empty(cap + 1)
+    kinds = np.zeros(cap, dtype=np.int64)
+    qs = np.ones(cap)
+    bodies = np.zeros(cap, dtype=np.int64)
+    n = _initial_mesh(period, join, tau if stiff else 0.0, n_initial, tb)
+    v = np.empty((cap, s))
+    rd = np.empty((cap, s))
+    weight = np.empty((cap, s))
+    force = np.empty((cap, s))
+    slope = np.empty((cap, s))
+    mag = np.empty((cap, s))
+    res = np.empty((cap, s))
+    step = np.empty((cap, s))
+    wx = np.empty((cap, s))
+    wz = np.empty((cap, s))
+    trial = np.empty((cap, s))
+    tforce = np.empty((cap, s))
+    tslope = np.empty((cap, s))
+    tmag = np.empty((cap, s))
+    vals = np.empty(s + 1)
+    new_tb = np.empty(cap + 1)
+    new_kinds = np.zeros(cap, dtype=np.int64)
+    new_qs = np.ones(cap)
+    new_bodies = np.zeros(cap, dtype=np.int64)
+    new_v = np.empty((cap, s))
+    _layout(tb, kinds, qs, n, c, period, amplitude, ratio, weight, rd)
+    if has_guess:
+        v[:n] = v_guess
+    elif stiff:
+        for k in range(n):
+            for i in range(s):
+                v[k, i] = zero_re(kind, dp, mu1, mu2, l1, l2, rd[k, i], 0.0)[0]
+    else:
+        v[:n] = _uniform_velocity(kind, dp, mu1, mu2, l1, l2, rd, weight, n, b)
+    smear = 1e-6 * amplitude / period if kind == POWER and dp[0] < 1.0 else 0.0
+    evaluations = 0
+    iterations = 0
+    beta = 0.0
+    net = 0.0
+    status = STATUS_MESH
+    for _ in range(max_passes):
+        # ---- Newton on the current mesh
+        _evaluate(kind, dp, mu1, mu2, l1, l2, v, rd, n, force, slope, mag, smear)
+        evaluations += n * s
+        worst = _residual(v, force, mag, weight, n, a, total, res)
+        converged = False
+        uphill = 0
+        step_tol = 1e-2 * rtol * (abs(net) + xfloor) / period
+        for _it in range(max_newton):
+            if not math.isfinite(worst):
+                return math.nan, math.nan, math.nan, STATUS_NONFINITE, n, iterations, evaluations
+            if worst <= 1.0:
+                converged = True        # the residual is rounding: nothing more to gain
+                break
+            beta = _newton_step(slope, res, weight, n, a, total, step, wx, wz)
+            iterations += 1
+            biggest = 0.0
+            for k in range(n):
+                for i in range(s):
+                    biggest = max(biggest, abs(step[k, i]))
+            lam = 1.0
+            accepted = False
+            new_worst = worst
+            for _ls in range(30):
+                for k in range(n):
+                    for i in range(s):
+                        trial[k, i] = v[k, i] + lam * step[k, i]
+                _evaluate(kind, dp, mu1, mu2, l1, l2, trial, rd, n, tforce, tslope, tmag, smear)
+                evaluations += n * s
+                new_worst = _residual(trial, tforce, tmag, weight, n, a, total, res)
+                if new_worst < worst or new_worst <= 1.0:
+                    accepted = True
+                    break
+                lam *= 0.5
+            if not accepted:
+                if worst <= 100.0:
+                    # no descent at the rounding level of the residual: close enough
+                    converged = True
+                    _residual(v, force, mag, weight, n, a, total, res)
+                    break
+                if uphill >= 2:
+                    break
+                # Near a zero of a body velocity (an infinite drag slope) the linear model
+                # can be wrong for every short step: take the full one, a bounded number of
+                # times in a row.
+                uphill += 1
+                for k in range(n):
+                    for i in range(s):
+                        trial[k, i] = v[k, i] + step[k, i]
+                _evaluate(kind, dp, mu1, mu2, l1, l2, trial, rd, n, tforce, tslope, tmag, smear)
+                evaluations += n * s
+                new_worst = _residual(trial, tforce, tmag, weight, n, a, total, res)
+                lam = 1.0
+            else:
+                uphill = 0
+            v[:n] = trial[:n]
+            force[:n] = tforce[:n]
+            slope[:n] = tslope[:n]
+            mag[:n] = tmag[:n]
+            worst = new_worst
+            vmax = 0.0
+            for k in range(n):
+                for i in range(s):
+                    vmax = max(vmax, abs(v[k, i]))
+            if lam * biggest <= step_tol + 8.0 * _EPS * vmax:
+                converged = True
+                break
+        if not converged:
+            status = STATUS_NO_NEWTON
+            break
+        # ---- error estimate and mesh refinement
+        net = 0.0
+        for k in range(n):
+            for i in range(s):
+                net += b[i] * weight[k, i] * v[k, i]
+        closure = 1.0 - beta if 0.0 < beta < 1.0 else 1.0
+        vtol = rtol * (abs(net) + xfloor) / period
+        min_width = 1e-13 * period
+        m = 0
+        new_tb[0] = 0.0
+        changed = False
+        overflow = False
+        for k in range(n):
+            if m + 8 >= cap:
+                overflow = True
+                break
+            start = v[k - 1, s - 1] if k > 0 else v[n - 1, s - 1]
+            t0, t1 = tb[k], tb[k + 1]
+            h = t1 - t0
+            diag[k, 0] = t0
+            diag[k + 1, 0] = t1
+            # a crossing at the end of a TO_KINK piece moves with the orbit: follow it
+            if kinds[k] == TO_KINK and k + 1 < n:
+                body = bodies[k]
+                lever = l1 if body == 1 else -l2
+                u_end = v[k, s - 1] + lever * rd[k, s - 1]
+                rdd = gait_shape(t1 / period, period, amplitude, ratio)[2]
+                rate = force[k, s - 1] / total + lever * rdd
+                shift = -u_end / rate if rate != 0.0 else 0.0
+                limit = 0.5 * min(h, tb[k + 2] - t1)
+                shift = min(max(shift, -limit), limit)
+                # what a crossing off by |shift| costs the net displacement: the |u|^beta term
+                # over that stretch, carried around the cycle by 1 / (1 - P')
+                mu_b = mu1 if body == 1 else mu2
+                cost = (period / max(closure, 1e-300) * mu_b / total * abs(rate) ** kink_power
+                        * abs(shift) ** (1.0 + kink_power))
+                # (and, far below that, the pieces at it still see a kink and keep splitting)
+                if cost > 1e-3 * rtol * (abs(net) + xfloor) or abs(shift) > 1e-12 * period:
+                    changed = True
+                    m += 1
+                    new_tb[m] = t1 + shift
+                    new_kinds[m - 1], new_qs[m - 1], new_bodies[m - 1] = kinds[k], qs[k], body
+                    diag[k, 1] = math.inf
+                    continue
+            vals[0] = start
+            for i in range(s):
+                vals[i + 1] = v[k, i]
+            top = 0.0
+            for q in range(s - 1, s + 1):
+                coef = 0.0
+                for j in range(s + 1):
+                    coef += to_legendre[q, j] * vals[j]
+                top = max(top, abs(coef))
+            # The drag along the piece's polynomial, by Gauss quadrature against the Radau
+            # sum: what collocation misses of the velocity change over the piece. A stiff
+            # piece damps it (by about 1 + h |F_v| / M); the cycle map amplifies what is left
+            # by 1 / (1 - P').
+            quad = 0.0
+            for g in range(gx.size):
+                vg = _interpolate(points, bary, start, v[k], gx[g])
+                x, dx = _phi(kinds[k], qs[k], gx[g])
+                rdg = gait_shape((t0 + x * h) / period, period, amplitude, ratio)[1]
+                e1 = eta_slope(kind, dp, vg + l1 * rdg)[0]
+                e2 = eta_slope(kind, dp, vg - l2 * rdg)[0]
+                quad -= gw[g] * dx * (mu1 * e1 + mu2 * e2)
+            evaluations += gx.size
+            radau = 0.0
+            stiffness = 0.0
+            for i in range(s):
+                radau += b[i] * (weight[k, i] / h) * force[k, i]
+                stiffness = max(stiffness, abs(slope[k, i]))
+            qerr = abs(quad - radau) * h / total / (1.0 + h * stiffness / total)
+            allowed = vtol * max(1.0, period / (64.0 * h))
+            allowed_q = vtol * closure * h / period
+            excess = max(top / allowed, qerr / allowed_q)
+            diag[k, 1] = excess
+            if excess <= 1.0 or h <= 64.0 * min_width:
+                m += 1
+                new_tb[m] = t1
+                new_kinds[m - 1], new_qs[m - 1], new_bodies[m - 1] = kinds[k], qs[k], bodies[k]
+                continue
+            changed = True
+            crossing = -1.0
+            body = 0
+            if q_kink > 0.0 and kinds[k] == PLAIN:
+                crossing, body = _find_crossing(k, start, v, rd, tb, kinds, qs, c, points,
+                                                bary, l1, l2, period, amplitude, ratio)
+            if (crossing > t0 + 64.0 * min_width and crossing < t1 - 64.0 * min_width):
+                m += 1
+                new_tb[m] = crossing
+                new_kinds[m - 1], new_qs[m - 1], new_bodies[m - 1] = TO_KINK, q_kink, body
+                m += 1
+                new_tb[m] = t1
+                new_kinds[m - 1], new_qs[m - 1], new_bodies[m - 1] = FROM_KINK, q_kink, body
+                continue
+            # split in two (a piece at a crossing keeps its kind on its crossing's side)
+            parts = int(math.ceil(1.3 * excess ** (1.0 / s)))
+            parts = max(2, min(parts, 4))
+            for j in range(1, parts + 1):
+                m += 1
+                if kinds[k] == PLAIN:
+                    new_tb[m] = t0 + h * j / parts
+                    new_kinds[m - 1], new_qs[m - 1], new_bodies[m - 1] = PLAIN, 1.0, 0
+                else:
+                    # sub-pieces of a substituted piece: equal in the piece variable
+                    x = _phi(kinds[k], qs[k], j / parts)[0]
+                    new_tb[m] = t0 + h * x
+                    at_kink = (j == 1 and kinds[k] == FROM_KINK) or (
+                        j == parts and kinds[k] == TO_KINK)
+                    new_kinds[m - 1] = kinds[k] if at_kink else PLAIN
+                    new_qs[m - 1] = qs[k] if at_kink else 1.0
+                    new_bodies[m - 1] = bodies[k] if at_kink else 0
+        if not changed:
+            status = STATUS_OK
+            break
+        if overflow:
+            status = STATUS_MESH
+            break
+        # ---- interpolate the orbit onto the new mesh
+        hint = 0
+        for k in range(m):
+            h = new_tb[k + 1] - new_tb[k]
+            for i in range(s):
+                x = _phi(new_kinds[k], new_qs[k], c[i])[0]
+                new_v[k, i], hint = _value_at(new_tb[k] + x * h, tb, kinds, qs, n, v, points,
+                                              bary, hint)
+        n = m
+        tb[:n + 1] = new_tb[:n + 1]
+        kinds[:n] = new_kinds[:n]
+        qs[:n] = new_qs[:n]
+        bodies[:n] = new_bodies[:n]
+        v[:n] = new_v[:n]
+        _layout(tb, kinds, qs, n, c, period, amplitude, ratio, weight, rd)
+        status = STATUS_MESH
+    return v[n - 1, s - 1], net, beta, status, n, iterations, evaluations
+
+
+@njit(cache=True)
+def solve_orbits(kind, dp, mu1, mu2, m1, m2, period, amplitude, ratio, tau, stiff, guess,
+                 has_guess, rtol, xfloor, q_kink, kink_power, shoot, shoot_rtol, vfloor,
+                 sfloor, c, a, points, bary, to_legendre, gx, gw, n_initial, max_newton,
+                 max_passes, out):
+    """:func:`solve_orbit` for a batch (arrays, one element per orbit), into ``out`` (n x 5:
+    v0, net, slope, status, iterations).
+
+    Orbits with ``shoot`` set, and any that collocation does not resolve, are found by Newton
+    shooting on the SDIRK cycle map instead (:func:`._kernels.periodic`, at ``shoot_rtol``
+    with the error floors ``vfloor``, ``sfloor``): it brackets every stage, which a power law
+    with beta < 1 needs at small Re, where the orbit sits on its infinite-slope kink.
+    """
+    diag = np.empty((MAX_PIECES + 1, 2))
+    for i in range(period.size):
+        status = STATUS_NO_NEWTON
+        if not shoot[i]:
+            v0, net, slope, status, _, its, _ = solve_orbit(
+                kind, dp[i], mu1[i], mu2[i], m1[i], m2[i], period[i], amplitude[i], ratio[i],
+                tau[i], stiff[i], guess[i], has_guess, rtol, xfloor[i], q_kink[i],
+                kink_power[i], c, a, points, bary, to_legendre, gx, gw, n_initial, max_newton,
+                max_passes, diag)
+        if status != STATUS_OK:
+            v0, net, slope, its, ok = periodic(
+                kind, dp[i], mu1[i], mu2[i], m1[i], m2[i], period[i], amplitude[i], ratio[i],
+                shoot_rtol, stiff[i], vfloor[i], sfloor[i], guess[i] if has_guess else 0.0,
+                50)
+            status = STATUS_OK if ok else status
+        out[i, 0], out[i, 1], out[i, 2] = v0, net, slope
+        out[i, 3], out[i, 4] = status, its

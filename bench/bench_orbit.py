@@ -1,31 +1,36 @@
-"""Benchmark: the paper's method (10 cycles from rest with scipy's RK45) against periodic_orbit.
+"""Benchmark: periodic orbits against the paper's method and against this project's old solver.
 
-For m1 = 2^-12 .. 2^4 kg and three fluids (power law 0.5 and 2 at T = 1 s, synovial at
-T = lambda) it prints, per mass, the wall time of both methods, ``ratio <N>x`` (how many times
-cheaper per orbit this project's batched solver is), and both errors of the net displacement
-per cycle against a tight-tolerance orbit (rtol 1e-13). Targets: >= 100x cheaper at >= 1000x
-smaller error. Each mass is timed on its own; the time per orbit of one batched call over the
-whole mass grid is printed too.
+The paper's method: 10 cycles from rest with scipy's ``solve_ivp`` (RK45 at its default
+tolerances), reading the net displacement of the last cycle. Errors are against the frozen
+tight reference ``test/data/orbit_reference.json`` (Newton shooting at rtol 1e-13), in units of
+the accuracy claim 1e-9 |net| + 1e-11 A (``err/claim``; below 1 meets it).
 
-    .venv/bin/python bench/bench_orbit.py [--quick] [--rtol 1e-6]
+1. Single orbits over m1 = 2^-12 .. 2^4 kg for power 0.5, power 2 (T = 1 s) and synovial fluid
+   (T = lambda): the time per orbit within a batch call (the point solved 8 times in one call),
+   and per single call, each against the paper's method for that point: ``ratio``.
+2. Throughput on 200 random designs (every fluid, mass, period, ratio): orbits per second on
+   one core, batched by fluid, against the Newton-shooting SDIRK solver this project used
+   before (its rtol 1e-11 default; it remains the fallback for power laws with beta < 1 at
+   small Re).
+
+Run on one core: ``NUMBA_NUM_THREADS=1 .venv/bin/python bench/bench_orbit.py [--quick]``.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import time
+from pathlib import Path
 
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from swimmer_sim.physics import (
-    BIOFLUID_PRESETS,
-    Inchworm,
-    PowerLaw,
-    ReciprocalGait,
-    periodic_orbit,
-    preset,
-)
+from swimmer_sim.physics import Inchworm, ReciprocalGait, _kernels, make_drag, periodic_orbit
+from swimmer_sim.physics.integrator import error_floors, flatten_batch
+
+REFERENCE = json.loads((Path(__file__).resolve().parents[1] / "test" / "data"
+                        / "orbit_reference.json").read_text())
 
 
 def paper_method(model: Inchworm, gait: ReciprocalGait, n_cycles=10):
@@ -40,50 +45,118 @@ def paper_method(model: Inchworm, gait: ReciprocalGait, n_cycles=10):
     return x_end - x_start
 
 
+def old_solver(model: Inchworm, gait: ReciprocalGait, rtol=1e-11):
+    """Newton shooting on the SDIRK cycle map, as periodic_orbit did before (per orbit)."""
+    from swimmer_sim.physics.reynolds import effective_reynolds
+
+    vfloor, xfloor = error_floors(model, gait)
+    reynolds = effective_reynolds(model, gait)
+    shape, dp, flat = flatten_batch(model, gait, vfloor, xfloor, reynolds)
+    m1, mass_ratio, mu1, drag_ratio, period, amp, ratio, vf, xf, re = flat
+    for i in range(m1.size):
+        _kernels.periodic(model.drag.kind, dp[i], mu1[i], drag_ratio[i] * mu1[i], m1[i],
+                          mass_ratio[i] * m1[i], period[i], amp[i], ratio[i], rtol,
+                          bool(re[i] < 1.0), vf[i], xf[i], 0.0, 50)
+
+
+def model_of(row, m1=None):
+    return Inchworm(make_drag(row["fluid"], row["beta"]), m1=row["m1"] if m1 is None else m1,
+                    mass_ratio=row["mass_ratio"], mu1=row["mu1"], drag_ratio=row["drag_ratio"])
+
+
+def gait_of(row):
+    return ReciprocalGait(row["period"], row["amplitude"], row["contraction_ratio"])
+
+
+def claim(row):
+    return 1e-9 * abs(row["net_displacement_per_cycle"]) + 1e-11 * row["amplitude"]
+
+
+def best_of(fn, repeats):
+    best = np.inf
+    for _ in range(repeats):
+        start = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - start)
+    return best
+
+
+def single_orbits(quick: bool):
+    rows = REFERENCE["bench"][::4] if quick else REFERENCE["bench"]
+    for row in rows[:2]:                       # compile and load the kernels first
+        periodic_orbit(model_of(row), gait_of(row))
+    print("single orbits: per orbit in a batch call (8 copies) and per single call, against "
+          "10 cycles from rest with RK45")
+    ratios, worst = [], 0.0
+    for row in rows:
+        model, gait = model_of(row), gait_of(row)
+        copies = model_of(row, m1=np.full(8, row["m1"]))
+        net = float(periodic_orbit(model, gait).net_displacement_per_cycle)
+        in_batch = best_of(lambda c=copies, g=gait: periodic_orbit(c, g), 3) / 8
+        single = best_of(lambda m=model, g=gait: periodic_orbit(m, g), 3)
+        start = time.perf_counter()
+        paper = paper_method(model, gait)
+        paper_time = time.perf_counter() - start
+        ref = row["net_displacement_per_cycle"]
+        err, paper_err = abs(net - ref) / claim(row), abs(paper - ref) / claim(row)
+        ratio = paper_time / in_batch
+        ratios.append(ratio)
+        worst = max(worst, err)
+        label = f"{row['fluid']}{'' if row['beta'] is None else ' ' + str(row['beta'])}"
+        print(f"  {label:12s} m1=2^{np.log2(row['m1']):+3.0f}: paper {paper_time * 1e3:8.2f} ms "
+              f"err/claim {paper_err:8.1e} | in batch {in_batch * 1e3:7.3f} ms, single call "
+              f"{single * 1e3:7.3f} ms (overhead {(single - in_batch) * 1e6:4.0f} us) "
+              f"err/claim {err:7.1e} | ratio {ratio:7.0f}x", flush=True)
+    ratios = np.array(ratios)
+    print(f"single orbits: ratio {np.median(ratios):.0f}x median, {ratios.min():.0f}x at worst "
+          f"(target >= 100x at every point: met at {int((ratios >= 100).sum())} of "
+          f"{ratios.size}); worst err/claim {worst:.2f}")
+
+
+def throughput():
+    rows = [row for row in REFERENCE["mixed"]]
+    groups = {}
+    for row in rows:
+        groups.setdefault((row["fluid"], row["beta"]), []).append(row)
+
+    def batched(group):
+        first = group[0]
+        column = {k: np.array([r[k] for r in group]) for k in first if k != "fluid"}
+        model = Inchworm(make_drag(first["fluid"], first["beta"]), m1=column["m1"],
+                         mass_ratio=column["mass_ratio"], mu1=column["mu1"],
+                         drag_ratio=column["drag_ratio"])
+        return model, ReciprocalGait(column["period"], column["amplitude"],
+                                     column["contraction_ratio"])
+
+    batches = [(batched(group), group) for group in groups.values()]
+    for (model, gait), _ in batches:             # compile first
+        periodic_orbit(model.map_parameters(lambda a: np.ravel(a)[:1]),
+                       gait.map_parameters(lambda a: np.ravel(a)[:1]))
+    start = time.perf_counter()
+    worst = 0.0
+    for (model, gait), group in batches:
+        nets = periodic_orbit(model, gait).net_displacement_per_cycle
+        for net, row in zip(nets, group, strict=True):
+            if row["reynolds"] <= 1e5:
+                worst = max(worst, abs(net - row["net_displacement_per_cycle"])
+                            / (claim(row) + 2 * row["reference_spread"]))
+    new_time = time.perf_counter() - start
+    start = time.perf_counter()
+    for (model, gait), _ in batches:
+        old_solver(model, gait)
+    old_time = time.perf_counter() - start
+    n = len(rows)
+    print(f"throughput on {n} random designs (one core): {n / new_time:.0f} orbits/s "
+          f"(err/claim {worst:.2f} at worst, reference spread allowed), old Newton-shooting "
+          f"solver {n / old_time:.1f} orbits/s: ratio {old_time / new_time:.0f}x")
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="every fourth mass only")
-    parser.add_argument("--rtol", type=float, default=1e-6,
-                        help="tolerance of periodic_orbit (default 1e-6: still >= 1000x more "
-                             "accurate than the paper's method)")
     args = parser.parse_args(argv)
-    exponents = np.arange(-12, 5, 4 if args.quick else 1)
-    masses = 2.0 ** exponents
-    fluids = [("power 0.5", PowerLaw(0.5), 1.0), ("power 2", PowerLaw(2.0), 1.0),
-              ("synovial T=lambda", preset("synovial"), BIOFLUID_PRESETS["synovial"]["lam"])]
-    # Compile the kernels before timing anything.
-    periodic_orbit(Inchworm(PowerLaw(0.5), m1=1.0), ReciprocalGait(1.0))
-    periodic_orbit(Inchworm(preset("synovial"), m1=1.0), ReciprocalGait(1.0))
-    ratios, error_ratios = [], []
-    for label, drag, period in fluids:
-        gait = ReciprocalGait(period)
-        batch = Inchworm(drag, m1=masses)
-        reference = periodic_orbit(batch, gait, rtol=1e-13).net_displacement_per_cycle
-        start = time.perf_counter()
-        ours = periodic_orbit(batch, gait, rtol=args.rtol).net_displacement_per_cycle
-        batch_per_orbit = (time.perf_counter() - start) / masses.size
-        print(f"{label}: batched periodic_orbit over {masses.size} masses: "
-              f"{batch_per_orbit * 1e3:.2f} ms per orbit")
-        for i, exponent in enumerate(exponents):
-            start = time.perf_counter()
-            periodic_orbit(Inchworm(drag, m1=masses[i]), gait, rtol=args.rtol)
-            ours_per_orbit = time.perf_counter() - start
-            start = time.perf_counter()
-            paper = paper_method(Inchworm(drag, m1=masses[i]), gait)
-            paper_time = time.perf_counter() - start
-            paper_err = abs(paper - reference[i])
-            ours_err = abs(ours[i] - reference[i])
-            ratio = paper_time / ours_per_orbit
-            error_ratio = paper_err / max(ours_err, 1e-300)
-            ratios.append(ratio)
-            error_ratios.append(error_ratio)
-            print(f"{label:18s} m1=2^{exponent:+d}: RK45x10 {paper_time:8.4f} s err {paper_err:.2e}"
-                  f" | periodic_orbit {ours_per_orbit:8.5f} s err {ours_err:.2e}"
-                  f" | ratio {ratio:.0f}x, error {error_ratio:.1e}x smaller", flush=True)
-    ratios, error_ratios = np.array(ratios), np.array(error_ratios)
-    print(f"summary: ratio {np.median(ratios):.0f}x median (min {ratios.min():.0f}x) cheaper per "
-          f"orbit; error {np.median(error_ratios):.1e}x median (min {error_ratios.min():.1e}x) "
-          f"smaller; targets 100x and 1000x")
+    single_orbits(args.quick)
+    throughput()
 
 
 if __name__ == "__main__":

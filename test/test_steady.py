@@ -175,6 +175,7 @@ def test_result_does_not_depend_on_the_first_guess(fluid, beta, m1, period):
 
 
 def test_failed_points_are_nan_with_a_reason_and_the_others_kept(monkeypatch):
+    """A point that neither collocation nor the shooting fallback resolves (forced here)."""
     from swimmer_sim.physics import _collocation
 
     solve = _collocation.solve_orbits
@@ -184,7 +185,12 @@ def test_failed_points_are_nan_with_a_reason_and_the_others_kept(monkeypatch):
         args[-1][1, :3] = 0.0
         args[-1][1, 3] = _collocation.STATUS_NO_NEWTON
 
+    def shooting_fails_too(*args):
+        args[-1][:, :3] = 0.0
+        args[-1][:, 3] = _collocation.STATUS_NO_NEWTON
+
     monkeypatch.setattr(_collocation, "solve_orbits", failing_second)
+    monkeypatch.setattr(_collocation, "shoot_orbits", shooting_fails_too)
     model = Inchworm(preset("synovial"), m1=np.array([2.0**-4, 2.0**-3, 2.0**-2]))
     orbit = periodic_orbit(model, ReciprocalGait(1.0), on_failure="nan")
     assert list(orbit.converged) == [True, False, True]

@@ -38,20 +38,25 @@ from scipy.special import roots_jacobi
 
 from ._kernels import CARREAU, POWER, eta_slope, gait_shape, periodic, zero_re
 
-#: Collocation points per piece.
-STAGES = 8
+#: Collocation points per piece (measured over the frozen orbits: 10 and 12 cost least,
+#: 8 and 16 about 1.3x and 1.5x more).
+STAGES = 10
+#: The absolute floor of the target error of the net displacement, in units of the amplitude
+#: and of rtol: at rtol 1e-9 the floor is 1e-12 A, a tenth of the accuracy claim's.
+XFLOOR = 1e-3
 #: Largest number of pieces of one orbit.
 MAX_PIECES = 2048
 #: Piece kinds: an ordinary piece, one that ends at a zero of a body velocity (t* at its
 #: end), one that starts at one.
 PLAIN, TO_KINK, FROM_KINK = 0, 1, 2
 
-STATUS_OK, STATUS_NO_NEWTON, STATUS_MESH, STATUS_NONFINITE = 0, 1, 2, 3
+STATUS_OK, STATUS_NO_NEWTON, STATUS_MESH, STATUS_NONFINITE, STATUS_SKIPPED = 0, 1, 2, 3, 4
 STATUS_TEXT = {
     STATUS_OK: "ok",
     STATUS_NO_NEWTON: "Newton's method on the collocation equations did not converge",
     STATUS_MESH: "the mesh did not resolve the orbit within the piece and pass limits",
     STATUS_NONFINITE: "non-finite values in the collocation equations",
+    STATUS_SKIPPED: "not attempted",
 }
 
 _EPS = 2.220446049250313e-16
@@ -133,11 +138,9 @@ def _phi_inverse(kind, q, x):
 
 
 @njit(cache=True)
-def _solve_small(m, rhs1, rhs2, n):
-    """Solve m x = rhs1 and m y = rhs2 (n x n, Gaussian elimination, partial pivoting)."""
-    a = m.copy()
-    x = rhs1.copy()
-    y = rhs2.copy()
+def _solve_small(a, x, y, n):
+    """Solve a X = x and a Y = y in place (n x n, Gaussian elimination with partial pivoting;
+    ``a`` is destroyed, ``x`` and ``y`` become the solutions)."""
     for col in range(n):
         piv = col
         best = abs(a[col, col])
@@ -166,7 +169,6 @@ def _solve_small(m, rhs1, rhs2, n):
             sy -= a[r, cc] * y[cc]
         x[r] = sx / a[r, r]
         y[r] = sy / a[r, r]
-    return x, y
 
 
 @njit(cache=True)
@@ -182,8 +184,9 @@ def _layout(tb, kinds, qs, n_pieces, c, period, amplitude, ratio, weight, rd):
 
 
 @njit(cache=True)
-def _evaluate(kind, dp, mu1, mu2, l1, l2, v, rd, n_pieces, force, slope, mag, smear):
-    """Drag force F, its slope dF/dv and the size of its terms mu1|eta1| + mu2|eta2|.
+def _evaluate(kind, dp, mu1, mu2, l1, l2, vref, v, rd, n_pieces, force, slope, mag, smear):
+    """Drag force F, its slope dF/dv and the size of its terms mu1|eta1| + mu2|eta2|, at the
+    velocities vref + v.
 
     Within ``smear`` (m/s) of a body's zero velocity the slope is the secant over +-smear:
     an infinite slope there (a power law with beta < 1) would pin the value for good, where
@@ -192,8 +195,8 @@ def _evaluate(kind, dp, mu1, mu2, l1, l2, v, rd, n_pieces, force, slope, mag, sm
     s = v.shape[1]
     for k in range(n_pieces):
         for i in range(s):
-            u1 = v[k, i] + l1 * rd[k, i]
-            u2 = v[k, i] - l2 * rd[k, i]
+            u1 = vref + v[k, i] + l1 * rd[k, i]
+            u2 = vref + v[k, i] - l2 * rd[k, i]
             e1, s1 = eta_slope(kind, dp, u1)
             e2, s2 = eta_slope(kind, dp, u2)
             if abs(u1) < smear:
@@ -208,7 +211,7 @@ def _evaluate(kind, dp, mu1, mu2, l1, l2, v, rd, n_pieces, force, slope, mag, sm
 
 
 @njit(cache=True)
-def _residual(v, force, mag, weight, n_pieces, a, total, res):
+def _residual(vref, v, force, mag, weight, n_pieces, a, total, res):
     """Collocation residuals E = V - v_start - A (w F) / M; returns max |E| over its rounding
     level (8 ulps of the terms that make it up): at or below 1 nothing more can be gained."""
     s = v.shape[1]
@@ -217,7 +220,7 @@ def _residual(v, force, mag, weight, n_pieces, a, total, res):
         start = v[k - 1, s - 1] if k > 0 else v[n_pieces - 1, s - 1]
         for i in range(s):
             acc = 0.0
-            size = abs(v[k, i]) + abs(start)
+            size = abs(v[k, i]) + abs(start) + abs(vref)
             for j in range(s):
                 term = a[i, j] * weight[k, j] / total
                 if term != 0.0:
@@ -241,8 +244,8 @@ def _newton_step(slope, res, weight, n_pieces, a, total, step, work_x, work_z):
     """
     s = slope.shape[1]
     m = np.empty((s, s))
-    rhs = np.empty(s)
-    ones = np.ones(s)
+    x = np.empty(s)
+    z = np.empty(s)
     sigma = np.empty(s)
     ds = np.empty(s)
     for k in range(n_pieces):
@@ -260,8 +263,9 @@ def _newton_step(slope, res, weight, n_pieces, a, total, step, work_x, work_z):
             for j in range(s):
                 m[i, j] = -a[i, j] * weight[k, j] * ds[j]
             m[i, i] += sigma[i]
-            rhs[i] = -res[k, i]
-        x, z = _solve_small(m, rhs, ones, s)
+            x[i] = -res[k, i]
+            z[i] = 1.0
+        _solve_small(m, x, z, s)
         for j in range(s):
             work_x[k, j] = sigma[j] * x[j]
             work_z[k, j] = sigma[j] * z[j]
@@ -375,18 +379,19 @@ def _value_at(t, tb, kinds, qs, n, v, points, bary, hint):
 
 
 @njit(cache=True)
-def _find_crossing(k, start, v, rd, tb, kinds, qs, c, points, bary, l1, l2, period, amplitude,
-                   ratio):
-    """Time in piece k where a body velocity changes sign (and which body: 1 or 2), or -1."""
+def _find_crossing(k, start, v, vref, rd, tb, kinds, qs, c, points, bary, l1, l2, period,
+                   amplitude, ratio):
+    """Time in piece k where a body velocity changes sign (and which body: 1 or 2), or -1;
+    the velocities are vref + v."""
     s = c.size
     h = tb[k + 1] - tb[k]
     rd_start = rd[k - 1, s - 1] if k > 0 else 0.0
-    prev1 = start + l1 * rd_start
-    prev2 = start - l2 * rd_start
+    prev1 = vref + start + l1 * rd_start
+    prev2 = vref + start - l2 * rd_start
     tau_prev = 0.0
     for i in range(s):
-        u1 = v[k, i] + l1 * rd[k, i]
-        u2 = v[k, i] - l2 * rd[k, i]
+        u1 = vref + v[k, i] + l1 * rd[k, i]
+        u2 = vref + v[k, i] - l2 * rd[k, i]
         body = 0
         if prev1 * u1 < 0.0:
             body = 1
@@ -397,7 +402,7 @@ def _find_crossing(k, start, v, rd, tb, kinds, qs, c, points, bary, l1, l2, peri
             ulo = prev1 if body == 1 else prev2
             for _b in range(80):
                 mid = 0.5 * (lo + hi)
-                vm = _interpolate(points, bary, start, v[k], mid)
+                vm = vref + _interpolate(points, bary, start, v[k], mid)
                 x = _phi(kinds[k], qs[k], mid)[0]
                 rdm = gait_shape((tb[k] + x * h) / period, period, amplitude, ratio)[1]
                 um = vm + l1 * rdm if body == 1 else vm - l2 * rdm
@@ -417,7 +422,7 @@ def _find_crossing(k, start, v, rd, tb, kinds, qs, c, points, bary, l1, l2, peri
 def solve_orbit(kind, dp, mu1, mu2, m1, m2, period, amplitude, ratio, tau, stiff, v_guess,
                 has_guess, rtol, xfloor, q_kink, kink_power, c, a, points, bary, to_legendre,
                 gx, gw,
-                n_initial, max_newton, max_passes, diag):
+                n_initial, max_newton, max_passes, work, mesh, ints, diag):
     """Periodic orbit of one swimmer by collocation; see the module docstring.
 
     Parameters: drag ``kind`` and parameters ``dp``; mu1, mu2 (N per unit eta); m1, m2 (kg);
@@ -428,8 +433,9 @@ def solve_orbit(kind, dp, mu1, mu2, m1, m2, period, amplitude, ratio, tau, stiff
     about rtol (|net| + xfloor); ``q_kink`` and ``kink_power`` from
     :func:`kink_substitution`; the tableau of
     :func:`radau_tableau`; ``n_initial`` pieces per stroke to start with; iteration limits.
-    ``diag`` (shape (MAX_PIECES + 1, 2)) receives the final mesh (column 0) and each piece's
-    error over its allowance (column 1).
+    ``work``, ``mesh``, ``ints`` are scratch arrays of :func:`workspace`; ``diag`` (shape
+    (MAX_PIECES + 1, 2)) receives the final mesh (column 0) and each piece's error over its
+    allowance (column 1).
 
     Returns (v0, net, slope, status, n_pieces, newton_iterations, evaluations).
     """
@@ -439,40 +445,33 @@ def solve_orbit(kind, dp, mu1, mu2, m1, m2, period, amplitude, ratio, tau, stiff
     b = a[s - 1].copy()
     join = period / (1.0 + ratio)
     cap = MAX_PIECES
-    tb = np.empty(cap + 1)
-    kinds = np.zeros(cap, dtype=np.int64)
-    qs = np.ones(cap)
-    bodies = np.zeros(cap, dtype=np.int64)
+    tb, new_tb = mesh[0], mesh[1]
+    qs, new_qs = mesh[2], mesh[3]
+    kinds, new_kinds = ints[0], ints[1]
+    bodies, new_bodies = ints[2], ints[3]
+    qs[:] = 1.0
+    kinds[:] = PLAIN
+    bodies[:] = 0
     n = _initial_mesh(period, join, tau if stiff else 0.0, n_initial, tb)
-    v = np.empty((cap, s))
-    rd = np.empty((cap, s))
-    weight = np.empty((cap, s))
-    force = np.empty((cap, s))
-    slope = np.empty((cap, s))
-    mag = np.empty((cap, s))
-    res = np.empty((cap, s))
-    step = np.empty((cap, s))
-    wx = np.empty((cap, s))
-    wz = np.empty((cap, s))
-    trial = np.empty((cap, s))
-    tforce = np.empty((cap, s))
-    tslope = np.empty((cap, s))
-    tmag = np.empty((cap, s))
+    v, rd, weight, force, slope, mag, res, step = (work[0], work[1], work[2], work[3], work[4],
+                                                   work[5], work[6], work[7])
+    wx, wz, trial, tforce, tslope, tmag, new_v = (work[8], work[9], work[10], work[11],
+                                                  work[12], work[13], work[14])
     vals = np.empty(s + 1)
-    new_tb = np.empty(cap + 1)
-    new_kinds = np.zeros(cap, dtype=np.int64)
-    new_qs = np.ones(cap)
-    new_bodies = np.zeros(cap, dtype=np.int64)
-    new_v = np.empty((cap, s))
     _layout(tb, kinds, qs, n, c, period, amplitude, ratio, weight, rd)
+    # The unknowns are departures from vref (the uniform motion at large Re): where the
+    # cycle map amplifies rounding by 1 / (1 - P') ~ Re, they keep their own precision.
+    vref = 0.0
     if has_guess:
-        v[:n] = v_guess
+        vref = v_guess
+        v[:n] = 0.0
     elif stiff:
         for k in range(n):
             for i in range(s):
                 v[k, i] = zero_re(kind, dp, mu1, mu2, l1, l2, rd[k, i], 0.0)[0]
     else:
-        v[:n] = _uniform_velocity(kind, dp, mu1, mu2, l1, l2, rd, weight, n, b)
+        vref = _uniform_velocity(kind, dp, mu1, mu2, l1, l2, rd, weight, n, b)
+        v[:n] = 0.0
     smear = 1e-6 * amplitude / period if kind == POWER and dp[0] < 1.0 else 0.0
     evaluations = 0
     iterations = 0
@@ -481,9 +480,9 @@ def solve_orbit(kind, dp, mu1, mu2, m1, m2, period, amplitude, ratio, tau, stiff
     status = STATUS_MESH
     for _ in range(max_passes):
         # ---- Newton on the current mesh
-        _evaluate(kind, dp, mu1, mu2, l1, l2, v, rd, n, force, slope, mag, smear)
+        _evaluate(kind, dp, mu1, mu2, l1, l2, vref, v, rd, n, force, slope, mag, smear)
         evaluations += n * s
-        worst = _residual(v, force, mag, weight, n, a, total, res)
+        worst = _residual(vref, v, force, mag, weight, n, a, total, res)
         converged = False
         uphill = 0
         step_tol = 1e-2 * rtol * (abs(net) + xfloor) / period
@@ -506,9 +505,10 @@ def solve_orbit(kind, dp, mu1, mu2, m1, m2, period, amplitude, ratio, tau, stiff
                 for k in range(n):
                     for i in range(s):
                         trial[k, i] = v[k, i] + lam * step[k, i]
-                _evaluate(kind, dp, mu1, mu2, l1, l2, trial, rd, n, tforce, tslope, tmag, smear)
+                _evaluate(kind, dp, mu1, mu2, l1, l2, vref, trial, rd, n, tforce, tslope, tmag,
+                          smear)
                 evaluations += n * s
-                new_worst = _residual(trial, tforce, tmag, weight, n, a, total, res)
+                new_worst = _residual(vref, trial, tforce, tmag, weight, n, a, total, res)
                 if new_worst < worst or new_worst <= 1.0:
                     accepted = True
                     break
@@ -517,7 +517,7 @@ def solve_orbit(kind, dp, mu1, mu2, m1, m2, period, amplitude, ratio, tau, stiff
                 if worst <= 100.0:
                     # no descent at the rounding level of the residual: close enough
                     converged = True
-                    _residual(v, force, mag, weight, n, a, total, res)
+                    _residual(vref, v, force, mag, weight, n, a, total, res)
                     break
                 if uphill >= 2:
                     break
@@ -528,9 +528,10 @@ def solve_orbit(kind, dp, mu1, mu2, m1, m2, period, amplitude, ratio, tau, stiff
                 for k in range(n):
                     for i in range(s):
                         trial[k, i] = v[k, i] + step[k, i]
-                _evaluate(kind, dp, mu1, mu2, l1, l2, trial, rd, n, tforce, tslope, tmag, smear)
+                _evaluate(kind, dp, mu1, mu2, l1, l2, vref, trial, rd, n, tforce, tslope, tmag,
+                          smear)
                 evaluations += n * s
-                new_worst = _residual(trial, tforce, tmag, weight, n, a, total, res)
+                new_worst = _residual(vref, trial, tforce, tmag, weight, n, a, total, res)
                 lam = 1.0
             else:
                 uphill = 0
@@ -554,6 +555,7 @@ def solve_orbit(kind, dp, mu1, mu2, m1, m2, period, amplitude, ratio, tau, stiff
         for k in range(n):
             for i in range(s):
                 net += b[i] * weight[k, i] * v[k, i]
+        net += vref * period
         closure = 1.0 - beta if 0.0 < beta < 1.0 else 1.0
         vtol = rtol * (abs(net) + xfloor) / period
         min_width = 1e-13 * period
@@ -574,7 +576,7 @@ def solve_orbit(kind, dp, mu1, mu2, m1, m2, period, amplitude, ratio, tau, stiff
             if kinds[k] == TO_KINK and k + 1 < n:
                 body = bodies[k]
                 lever = l1 if body == 1 else -l2
-                u_end = v[k, s - 1] + lever * rd[k, s - 1]
+                u_end = vref + v[k, s - 1] + lever * rd[k, s - 1]
                 rdd = gait_shape(t1 / period, period, amplitude, ratio)[2]
                 rate = force[k, s - 1] / total + lever * rdd
                 shift = -u_end / rate if rate != 0.0 else 0.0
@@ -594,35 +596,51 @@ def solve_orbit(kind, dp, mu1, mu2, m1, m2, period, amplitude, ratio, tau, stiff
                     diag[k, 1] = math.inf
                     continue
             vals[0] = start
+            biggest = abs(start)
             for i in range(s):
                 vals[i + 1] = v[k, i]
+                biggest = max(biggest, abs(v[k, i]))
             top = 0.0
             for q in range(s - 1, s + 1):
                 coef = 0.0
                 for j in range(s + 1):
                     coef += to_legendre[q, j] * vals[j]
                 top = max(top, abs(coef))
+            # (what rounding of the values alone leaves in those coefficients is no error)
+            top = max(0.0, top - 16.0 * s * _EPS * biggest)
             # The drag along the piece's polynomial, by Gauss quadrature against the Radau
             # sum: what collocation misses of the velocity change over the piece. A stiff
-            # piece damps it (by about 1 + h |F_v| / M); the cycle map amplifies what is left
-            # by 1 / (1 - P').
+            # piece damps it (by about 1 + h |F_v| / M).
             quad = 0.0
+            size = 0.0
             for g in range(gx.size):
-                vg = _interpolate(points, bary, start, v[k], gx[g])
+                vg = vref + _interpolate(points, bary, start, v[k], gx[g])
                 x, dx = _phi(kinds[k], qs[k], gx[g])
                 rdg = gait_shape((t0 + x * h) / period, period, amplitude, ratio)[1]
                 e1 = eta_slope(kind, dp, vg + l1 * rdg)[0]
                 e2 = eta_slope(kind, dp, vg - l2 * rdg)[0]
                 quad -= gw[g] * dx * (mu1 * e1 + mu2 * e2)
+                size += gw[g] * dx * (mu1 * abs(e1) + mu2 * abs(e2))
             evaluations += gx.size
             radau = 0.0
             stiffness = 0.0
             for i in range(s):
                 radau += b[i] * (weight[k, i] / h) * force[k, i]
+                size += b[i] * (weight[k, i] / h) * mag[k, i]
                 stiffness = max(stiffness, abs(slope[k, i]))
-            qerr = abs(quad - radau) * h / total / (1.0 + h * stiffness / total)
+            # the two drag terms nearly cancel where the orbit is stiff: their rounding is no
+            # error either
+            qerr = (max(0.0, abs(quad - radau) - 16.0 * _EPS * size) * h / total
+                    / (1.0 + h * stiffness / total))
+            # and the rounding of the values, which the drag slope carries into it
+            qerr = max(0.0, qerr - 16.0 * s * _EPS * biggest)
             allowed = vtol * max(1.0, period / (64.0 * h))
-            allowed_q = vtol * closure * h / period
+            # an end-value error e costs the net about e times how long it lasts: the cycle
+            # map carries it for T / (1 - P'), but a stiff piece's relaxation (M / |F_v|)
+            # forgets it sooner
+            memory = min(period / closure, total / stiffness) if stiffness > 0.0 else (
+                period / closure)
+            allowed_q = vtol * h / memory
             excess = max(top / allowed, qerr / allowed_q)
             diag[k, 1] = excess
             if excess <= 1.0 or h <= 64.0 * min_width:
@@ -634,7 +652,7 @@ def solve_orbit(kind, dp, mu1, mu2, m1, m2, period, amplitude, ratio, tau, stiff
             crossing = -1.0
             body = 0
             if q_kink > 0.0 and kinds[k] == PLAIN:
-                crossing, body = _find_crossing(k, start, v, rd, tb, kinds, qs, c, points,
+                crossing, body = _find_crossing(k, start, v, vref, rd, tb, kinds, qs, c, points,
                                                 bary, l1, l2, period, amplitude, ratio)
             if (crossing > t0 + 64.0 * min_width and crossing < t1 - 64.0 * min_width):
                 m += 1
@@ -683,36 +701,69 @@ def solve_orbit(kind, dp, mu1, mu2, m1, m2, period, amplitude, ratio, tau, stiff
         v[:n] = new_v[:n]
         _layout(tb, kinds, qs, n, c, period, amplitude, ratio, weight, rd)
         status = STATUS_MESH
-    return v[n - 1, s - 1], net, beta, status, n, iterations, evaluations
+    return vref + v[n - 1, s - 1], net, beta, status, n, iterations, evaluations
+
+
+def workspace(s: int = STAGES):
+    """Scratch arrays of :func:`solve_orbit` (about 2 MB; reuse them: fresh pages cost more
+    than a small orbit)."""
+    return (np.empty((15, MAX_PIECES, s)), np.empty((4, MAX_PIECES + 1)),
+            np.empty((4, MAX_PIECES), dtype=np.int64), np.empty((MAX_PIECES + 1, 2)))
+
+
+#: The collocation tableau of :data:`STAGES` points (compile-time constants of the kernels).
+_C, _A, _POINTS, _BARY, _TO_LEGENDRE, _GX, _GW = radau_tableau(STAGES)
+#: Columns of the ``setup`` array of :func:`solve_orbits`.
+SETUP_COLUMNS = ("mu1", "mu2", "m1", "m2", "period", "amplitude", "ratio", "guess", "q_kink",
+                 "kink_power")
+#: Columns of its ``out`` array.
+OUT_COLUMNS = ("v0", "net", "slope", "status", "iterations", "reynolds")
 
 
 @njit(cache=True)
-def solve_orbits(kind, dp, mu1, mu2, m1, m2, period, amplitude, ratio, tau, stiff, guess,
-                 has_guess, rtol, xfloor, q_kink, kink_power, shoot, shoot_rtol, vfloor,
-                 sfloor, c, a, points, bary, to_legendre, gx, gw, n_initial, max_newton,
-                 max_passes, out):
-    """:func:`solve_orbit` for a batch (arrays, one element per orbit), into ``out`` (n x 5:
-    v0, net, slope, status, iterations).
+def reynolds_number(kind, dp, mu1, mu2, m1, m2, period, amplitude):
+    """Re = M / (c_eff T), c_eff the drag slope at the bodies' mean stroke speeds
+    (:func:`~swimmer_sim.physics.reynolds.effective_reynolds`)."""
+    total = m1 + m2
+    speed = 2.0 * amplitude / period
+    c_eff = (mu1 * eta_slope(kind, dp, m2 / total * speed)[1]
+             + mu2 * eta_slope(kind, dp, m1 / total * speed)[1])
+    return total / (c_eff * period)
 
-    Orbits with ``shoot`` set, and any that collocation does not resolve, are found by Newton
-    shooting on the SDIRK cycle map instead (:func:`._kernels.periodic`, at ``shoot_rtol``
-    with the error floors ``vfloor``, ``sfloor``): it brackets every stage, which a power law
-    with beta < 1 needs at small Re, where the orbit sits on its infinite-slope kink.
-    """
-    diag = np.empty((MAX_PIECES + 1, 2))
-    for i in range(period.size):
-        status = STATUS_NO_NEWTON
-        if not shoot[i]:
-            v0, net, slope, status, _, its, _ = solve_orbit(
-                kind, dp[i], mu1[i], mu2[i], m1[i], m2[i], period[i], amplitude[i], ratio[i],
-                tau[i], stiff[i], guess[i], has_guess, rtol, xfloor[i], q_kink[i],
-                kink_power[i], c, a, points, bary, to_legendre, gx, gw, n_initial, max_newton,
-                max_passes, diag)
-        if status != STATUS_OK:
-            v0, net, slope, its, ok = periodic(
-                kind, dp[i], mu1[i], mu2[i], m1[i], m2[i], period[i], amplitude[i], ratio[i],
-                shoot_rtol, stiff[i], vfloor[i], sfloor[i], guess[i] if has_guess else 0.0,
-                50)
-            status = STATUS_OK if ok else status
+
+@njit(cache=True)
+def solve_orbits(kind, dp, setup, has_guess, rtol, shoot_reynolds, n_initial, max_newton,
+                 max_passes, work, mesh, ints, diag, out):
+    """:func:`solve_orbit` for a batch: ``dp`` (n x 5) the drag parameters, ``setup`` (n x 10,
+    :data:`SETUP_COLUMNS`) the rest, scratch arrays from :func:`workspace`, into ``out``
+    (n x 6, :data:`OUT_COLUMNS`). The Reynolds number decides the start (below 1 the zero-Re
+    motion and a mesh graded at the stroke starts, with tau = Re T); power laws with beta < 1
+    below ``shoot_reynolds`` get status :data:`STATUS_SKIPPED` (left to shooting)."""
+    for i in range(setup.shape[0]):
+        row = setup[i]
+        re = reynolds_number(kind, dp[i], row[0], row[1], row[2], row[3], row[4], row[5])
+        out[i, 5] = re
+        if kind == POWER and dp[i, 0] < 1.0 and re < shoot_reynolds:
+            out[i, 3] = STATUS_SKIPPED
+            continue
+        v0, net, slope, status, _, its, _ = solve_orbit(
+            kind, dp[i], row[0], row[1], row[2], row[3], row[4], row[5], row[6], re * row[4],
+            re < 1.0, row[7], has_guess, rtol, XFLOOR * row[5], row[8], row[9], _C, _A,
+            _POINTS, _BARY, _TO_LEGENDRE, _GX, _GW, n_initial, max_newton, max_passes, work,
+            mesh, ints, diag)
         out[i, 0], out[i, 1], out[i, 2] = v0, net, slope
         out[i, 3], out[i, 4] = status, its
+
+
+@njit(cache=True)
+def shoot_orbits(kind, dp, mu1, mu2, m1, m2, period, amplitude, ratio, stiff, guess, rtol,
+                 vfloor, sfloor, out):
+    """Newton shooting on the SDIRK cycle map (:func:`._kernels.periodic`) for a batch, into
+    ``out`` like :func:`solve_orbits`: it brackets every stage, which a power law with
+    beta < 1 needs at small Re, where the orbit sits on its infinite-slope kink."""
+    for i in range(period.size):
+        v0, net, slope, its, ok = periodic(
+            kind, dp[i], mu1[i], mu2[i], m1[i], m2[i], period[i], amplitude[i], ratio[i],
+            rtol, stiff[i], vfloor[i], sfloor[i], guess[i], 50)
+        out[i, 0], out[i, 1], out[i, 2] = v0, net, slope
+        out[i, 3], out[i, 4] = STATUS_OK if ok else STATUS_NO_NEWTON, its

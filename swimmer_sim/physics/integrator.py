@@ -18,6 +18,7 @@ the convergence tests in ``test/test_steady.py``.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -130,7 +131,10 @@ def flatten_batch(model: Inchworm, gait: ReciprocalGait | None, *extra):
                    else (1.0, 1.0, 1.0))
     scalars = (model.m1, model.mass_ratio, model.mu1, model.drag_ratio, *gait_arrays, *extra)
     shape = np.broadcast_shapes(params.shape[:-1], *[np.shape(a) for a in scalars])
-    flat = [np.broadcast_to(np.asarray(a, dtype=float), shape).ravel() for a in scalars]
+    size = math.prod(shape)
+    # (0-d values the common case: np.full is several times cheaper than broadcast_to)
+    flat = [np.full(size, float(a)) if np.ndim(a) == 0
+            else np.broadcast_to(np.asarray(a, dtype=float), shape).ravel() for a in scalars]
     dp = np.broadcast_to(params, (*shape, 5)).reshape(-1, 5)
     return shape, dp, flat
 

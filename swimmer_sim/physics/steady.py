@@ -12,11 +12,12 @@ from a given start (transients).
 
 from __future__ import annotations
 
+import threading
 from dataclasses import dataclass
 
 import numpy as np
 
-from . import _collocation, _kernels
+from . import _collocation
 from .gait import ReciprocalGait
 from .inchworm import Inchworm
 from .integrator import (
@@ -26,7 +27,6 @@ from .integrator import (
     flatten_batch,
     integrate_segment,
 )
-from .reynolds import effective_reynolds
 
 __all__ = ["integrate_cycles", "PeriodicOrbit", "periodic_orbit", "STATUS_OK"]
 
@@ -37,9 +37,9 @@ _STATUS_TEXT = _collocation.STATUS_TEXT
 DEFAULT_RTOL = 1e-9
 #: Power laws with beta < 1 below this Re go to shooting (see :func:`periodic_orbit`).
 SHOOTING_REYNOLDS = 0.5
-#: Tolerance of that shooting (its own, SDIRK local-error scale).
-SHOOTING_RTOL = 1e-11
-_TABLEAU = _collocation.radau_tableau(_collocation.STAGES)
+#: Tolerance of that shooting (its own, SDIRK local-error scale): the loosest that keeps the
+#: accuracy claim there (measured against the frozen reference: 0.05 of it; 1e-9 gives 0.6).
+SHOOTING_RTOL = 1e-10
 
 
 def integrate_cycles(model: Inchworm, gait: ReciprocalGait, n_cycles: int, v0=0.0, *,
@@ -109,7 +109,7 @@ def periodic_orbit(model: Inchworm, gait: ReciprocalGait, *, rtol=DEFAULT_RTOL,
     model, gait : the swimmer and its gait; parameters may be arrays (one orbit per element,
         each solved on its own: a batch gives the same numbers as single calls).
     rtol : target relative error of the net displacement per cycle, with a floor of
-        ``1e-2 rtol`` times the amplitude: the mesh is refined until every piece's error
+        ``1e-3 rtol`` times the amplitude: the mesh is refined until every piece's error
         estimate is within that. At the default, 1e-9, the net displacement agrees with the
         tight reference of ``test/data/orbit_reference.json`` to ``1e-9 |net| + 1e-11 A`` and
         changes by less than that when rtol is tightened 100x (``test/test_steady.py``).
@@ -134,22 +134,34 @@ def periodic_orbit(model: Inchworm, gait: ReciprocalGait, *, rtol=DEFAULT_RTOL,
         raise ValueError(f"rtol must be in (0, 1), got {rtol}")
     if on_failure not in ("raise", "nan"):
         raise ValueError(f"on_failure must be 'raise' or 'nan', got {on_failure!r}")
-    reynolds = effective_reynolds(model, gait)
-    vfloor, sfloor = error_floors(model, gait)
     guess = 0.0 if v0_guess is None else v0_guess
-    shape, dp, flat = flatten_batch(model, gait, guess, reynolds, vfloor, sfloor)
-    m1, mass_ratio, mu1, drag_ratio, period, amp, ratio, guess, ref, vff, sff = flat
+    shape, dp, flat = flatten_batch(model, gait, guess)
+    m1, mass_ratio, mu1, drag_ratio, period, amp, ratio, guess = flat
     kind = model.drag.kind
-    kinks = np.array([_collocation.kink_substitution(kind, row) for row in dp]).reshape(-1, 2)
-    q_kink, kink_power = np.ascontiguousarray(kinks[:, 0]), np.ascontiguousarray(kinks[:, 1])
-    stiff = ref < 1.0
-    shoot = (kind == _kernels.POWER) & (dp[:, 0] < 1.0) & (ref < SHOOTING_REYNOLDS)
-    out = np.empty((m1.size, 5))
-    _collocation.solve_orbits(
-        kind, np.ascontiguousarray(dp), mu1, drag_ratio * mu1, m1, mass_ratio * m1, period,
-        amp, ratio, ref * period, stiff, guess, v0_guess is not None, rtol, 1e-2 * amp,
-        q_kink, kink_power, shoot, SHOOTING_RTOL, vff, sff, *_TABLEAU,
-        2, 50, 24, out)
+    dp = np.ascontiguousarray(dp)
+    setup = np.empty((m1.size, len(_collocation.SETUP_COLUMNS)))
+    setup[:, 0], setup[:, 1] = mu1, drag_ratio * mu1
+    setup[:, 2], setup[:, 3] = m1, mass_ratio * m1
+    setup[:, 4], setup[:, 5], setup[:, 6], setup[:, 7] = period, amp, ratio, guess
+    setup[:, 8:10] = _kink_treatment(kind, dp)
+    out = np.empty((m1.size, len(_collocation.OUT_COLUMNS)))
+    _collocation.solve_orbits(kind, dp, setup, v0_guess is not None, rtol, SHOOTING_REYNOLDS,
+                              4, 50, 24, *_workspace(), out)
+    rest = np.flatnonzero(out[:, 3] != STATUS_OK)
+    if rest.size:
+        # shooting, for the points collocation skipped or could not resolve
+        def pick(value):
+            return np.broadcast_to(value, shape).reshape(-1)[rest]
+
+        vfloor, sfloor = error_floors(model.map_parameters(pick), gait.map_parameters(pick))
+        part = np.empty((rest.size, 5))
+        _collocation.shoot_orbits(
+            kind, dp[rest], setup[rest, 0], setup[rest, 1], setup[rest, 2], setup[rest, 3],
+            period[rest], amp[rest], ratio[rest], out[rest, 5] < 1.0,
+            guess[rest] if v0_guess is not None else np.zeros(rest.size), SHOOTING_RTOL,
+            np.broadcast_to(vfloor, rest.shape).astype(float),
+            np.broadcast_to(sfloor, rest.shape).astype(float), part)
+        out[rest, :5] = part
     status = out[:, 3].astype(int)
     failed = status != STATUS_OK
     if failed.any():
@@ -161,6 +173,25 @@ def periodic_orbit(model: Inchworm, gait: ReciprocalGait, *, rtol=DEFAULT_RTOL,
     v0, net, slope = (out[:, j].reshape(shape) for j in range(3))
     period_b = np.broadcast_to(gait.period, shape).astype(float)
     return PeriodicOrbit(v0=v0, net_displacement_per_cycle=net, mean_speed=net / period_b,
-                         period=period_b, reynolds=np.broadcast_to(reynolds, shape).copy(),
+                         period=period_b, reynolds=out[:, 5].reshape(shape),
                          cycle_map_slope=np.clip(slope, 0.0, 1.0),
                          iterations=int(out[:, 4].max()), status=status.reshape(shape))
+
+
+_SCRATCH = threading.local()
+
+
+def _workspace():
+    """This thread's collocation scratch arrays (allocated on first use)."""
+    if not hasattr(_SCRATCH, "arrays"):
+        _SCRATCH.arrays = _collocation.workspace()
+    return _SCRATCH.arrays
+
+
+def _kink_treatment(kind: int, dp: np.ndarray) -> np.ndarray:
+    """:func:`._collocation.kink_substitution` per point (n x 2), once per distinct law."""
+    if (dp == dp[0]).all():
+        return np.broadcast_to(_collocation.kink_substitution(kind, dp[0]), (dp.shape[0], 2))
+    laws, inverse = np.unique(dp, axis=0, return_inverse=True)
+    table = np.array([_collocation.kink_substitution(kind, law) for law in laws]).reshape(-1, 2)
+    return table[np.asarray(inverse).reshape(-1)]

@@ -419,6 +419,45 @@ def _find_crossing(k, start, v, vref, rd, tb, kinds, qs, c, points, bary, l1, l2
 
 
 @njit(cache=True)
+def _kink_shift(k, tb, v, vref, force, rd, bodies, qs, n, l1, l2, mu1, mu2, total, period,
+                amplitude, ratio, closure, kink_power, budget):
+    """How far the crossing at the end of TO_KINK piece k should move (Newton's step on
+    u(t*) = 0, within half the neighbouring pieces), or 0 when where it is costs the net
+    displacement less than ``budget`` (m) and is off by under 1e-4 of those pieces."""
+    s = v.shape[1]
+    t1 = tb[k + 1]
+    body = bodies[k]
+    lever = l1 if body == 1 else -l2
+    u_end = vref + v[k, s - 1] + lever * rd[k, s - 1]
+    rdd = gait_shape(t1 / period, period, amplitude, ratio)[2]
+    rate = force[k, s - 1] / total + lever * rdd
+    shift = -u_end / rate if rate != 0.0 else 0.0
+    limit = 0.5 * min(t1 - tb[k], tb[k + 2] - t1)
+    shift = min(max(shift, -limit), limit)
+    # what a crossing off by |shift| costs the net displacement: the |u|^p term over that
+    # stretch, carried around the cycle by 1 / (1 - P')
+    mu_b = mu1 if body == 1 else mu2
+    cost = (period / max(closure, 1e-300) * mu_b / total * abs(rate) ** kink_power
+            * abs(shift) ** (1.0 + kink_power))
+    if cost > budget or abs(shift) > 1e-4 * limit:
+        return shift
+    return 0.0
+
+
+@njit(cache=True)
+def _transfer(tb, kinds, qs, n, v, new_tb, new_kinds, new_qs, m, new_v, c, points, bary):
+    """The orbit's piece polynomials on mesh (tb, n) evaluated at the points of (new_tb, m)."""
+    s = c.size
+    hint = 0
+    for k in range(m):
+        h = new_tb[k + 1] - new_tb[k]
+        for i in range(s):
+            x = _phi(new_kinds[k], new_qs[k], c[i])[0]
+            new_v[k, i], hint = _value_at(new_tb[k] + x * h, tb, kinds, qs, n, v, points, bary,
+                                          hint)
+
+
+@njit(cache=True)
 def solve_orbit(kind, dp, mu1, mu2, m1, m2, period, amplitude, ratio, tau, stiff, v_guess,
                 has_guess, rtol, xfloor, q_kink, kink_power, c, a, points, bary, to_legendre,
                 gx, gw,
@@ -544,7 +583,38 @@ def solve_orbit(kind, dp, mu1, mu2, m1, m2, period, amplitude, ratio, tau, stiff
             for k in range(n):
                 for i in range(s):
                     vmax = max(vmax, abs(v[k, i]))
-            if lam * biggest <= step_tol + 8.0 * _EPS * vmax:
+            settled = lam * biggest <= step_tol + 8.0 * _EPS * vmax
+            if q_kink > 0.0 and lam * biggest <= 1e-4 * amplitude / period:
+                # Move the crossings with the orbit while Newton converges, rather than a
+                # pass (and a Newton solve) per move.
+                net = vref * period
+                for k in range(n):
+                    for i in range(s):
+                        net += b[i] * weight[k, i] * v[k, i]
+                closure = 1.0 - beta if 0.0 < beta < 1.0 else 1.0
+                moved = False
+                new_tb[:n + 1] = tb[:n + 1]
+                for k in range(n - 1):
+                    if kinds[k] == TO_KINK:
+                        shift = _kink_shift(k, tb, v, vref, force, rd, bodies, qs, n, l1, l2,
+                                            mu1, mu2, total, period, amplitude, ratio,
+                                            closure, kink_power,
+                                            1e-3 * rtol * (abs(net) + xfloor))
+                        if shift != 0.0:
+                            new_tb[k + 1] = tb[k + 1] + shift
+                            moved = True
+                if moved:
+                    _transfer(tb, kinds, qs, n, v, new_tb, kinds, qs, n, new_v, c, points,
+                              bary)
+                    tb[:n + 1] = new_tb[:n + 1]
+                    v[:n] = new_v[:n]
+                    _layout(tb, kinds, qs, n, c, period, amplitude, ratio, weight, rd)
+                    _evaluate(kind, dp, mu1, mu2, l1, l2, vref, v, rd, n, force, slope, mag,
+                              smear)
+                    evaluations += n * s
+                    worst = _residual(vref, v, force, mag, weight, n, a, total, res)
+                    continue
+            if settled:
                 converged = True
                 break
         if not converged:
@@ -574,25 +644,15 @@ def solve_orbit(kind, dp, mu1, mu2, m1, m2, period, amplitude, ratio, tau, stiff
             diag[k + 1, 0] = t1
             # a crossing at the end of a TO_KINK piece moves with the orbit: follow it
             if kinds[k] == TO_KINK and k + 1 < n:
-                body = bodies[k]
-                lever = l1 if body == 1 else -l2
-                u_end = vref + v[k, s - 1] + lever * rd[k, s - 1]
-                rdd = gait_shape(t1 / period, period, amplitude, ratio)[2]
-                rate = force[k, s - 1] / total + lever * rdd
-                shift = -u_end / rate if rate != 0.0 else 0.0
-                limit = 0.5 * min(h, tb[k + 2] - t1)
-                shift = min(max(shift, -limit), limit)
-                # what a crossing off by |shift| costs the net displacement: the |u|^beta term
-                # over that stretch, carried around the cycle by 1 / (1 - P')
-                mu_b = mu1 if body == 1 else mu2
-                cost = (period / max(closure, 1e-300) * mu_b / total * abs(rate) ** kink_power
-                        * abs(shift) ** (1.0 + kink_power))
-                # (and, far below that, the pieces at it still see a kink and keep splitting)
-                if cost > 1e-3 * rtol * (abs(net) + xfloor) or abs(shift) > 1e-12 * period:
+                shift = _kink_shift(k, tb, v, vref, force, rd, bodies, qs, n, l1, l2, mu1, mu2,
+                                    total, period, amplitude, ratio, closure, kink_power,
+                                    1e-3 * rtol * (abs(net) + xfloor))
+                if shift != 0.0:
                     changed = True
                     m += 1
                     new_tb[m] = t1 + shift
-                    new_kinds[m - 1], new_qs[m - 1], new_bodies[m - 1] = kinds[k], qs[k], body
+                    new_kinds[m - 1], new_qs[m - 1], new_bodies[m - 1] = (kinds[k], qs[k],
+                                                                          bodies[k])
                     diag[k, 1] = math.inf
                     continue
             vals[0] = start
@@ -686,13 +746,7 @@ def solve_orbit(kind, dp, mu1, mu2, m1, m2, period, amplitude, ratio, tau, stiff
             status = STATUS_MESH
             break
         # ---- interpolate the orbit onto the new mesh
-        hint = 0
-        for k in range(m):
-            h = new_tb[k + 1] - new_tb[k]
-            for i in range(s):
-                x = _phi(new_kinds[k], new_qs[k], c[i])[0]
-                new_v[k, i], hint = _value_at(new_tb[k] + x * h, tb, kinds, qs, n, v, points,
-                                              bary, hint)
+        _transfer(tb, kinds, qs, n, v, new_tb, new_kinds, new_qs, m, new_v, c, points, bary)
         n = m
         tb[:n + 1] = new_tb[:n + 1]
         kinds[:n] = new_kinds[:n]

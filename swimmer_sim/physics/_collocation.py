@@ -422,7 +422,7 @@ def _find_crossing(k, start, v, vref, rd, tb, kinds, qs, c, points, bary, l1, l2
 def _kink_shift(k, tb, v, vref, force, rd, bodies, qs, n, l1, l2, mu1, mu2, total, period,
                 amplitude, ratio, closure, kink_power, budget):
     """How far the crossing at the end of TO_KINK piece k should move (Newton's step on
-    u(t*) = 0, within half the neighbouring pieces), or 0 when where it is costs the net
+    u(t*) = 0, within a quarter of the neighbouring pieces), or 0 when where it is costs the net
     displacement less than ``budget`` (m) and is off by under 1e-4 of those pieces."""
     s = v.shape[1]
     t1 = tb[k + 1]
@@ -432,7 +432,8 @@ def _kink_shift(k, tb, v, vref, force, rd, bodies, qs, n, l1, l2, mu1, mu2, tota
     rdd = gait_shape(t1 / period, period, amplitude, ratio)[2]
     rate = force[k, s - 1] / total + lever * rdd
     shift = -u_end / rate if rate != 0.0 else 0.0
-    limit = 0.5 * min(t1 - tb[k], tb[k + 2] - t1)
+    # (a quarter: the piece beyond may end at another crossing, moving towards this one)
+    limit = 0.25 * min(t1 - tb[k], tb[k + 2] - t1)
     shift = min(max(shift, -limit), limit)
     # what a crossing off by |shift| costs the net displacement: the |u|^p term over that
     # stretch, carried around the cycle by 1 / (1 - P')
@@ -525,6 +526,7 @@ def solve_orbit(kind, dp, mu1, mu2, m1, m2, period, amplitude, ratio, tau, stiff
         converged = False
         uphill = 0
         step_tol = 1e-2 * rtol * (abs(net) + xfloor) / period
+        previous_step = math.inf
         for _it in range(max_newton):
             if not math.isfinite(worst):
                 return math.nan, math.nan, math.nan, STATUS_NONFINITE, n, iterations, evaluations
@@ -583,7 +585,14 @@ def solve_orbit(kind, dp, mu1, mu2, m1, m2, period, amplitude, ratio, tau, stiff
             for k in range(n):
                 for i in range(s):
                     vmax = max(vmax, abs(v[k, i]))
-            settled = lam * biggest <= step_tol + 8.0 * _EPS * vmax
+            # Newton converges quadratically: when the next step, ~ this one squared over the
+            # last, is within the tolerance, so is this iterate.
+            settled = (lam * biggest <= step_tol + 8.0 * _EPS * vmax
+                       or (lam == 1.0 and biggest < 1e-3 * previous_step
+                           and biggest <= 1e-6 * amplitude / period
+                           and biggest * (biggest / previous_step) ** 2
+                           <= 1e-2 * (step_tol + 8.0 * _EPS * vmax)))
+            previous_step = lam * biggest
             if q_kink > 0.0 and lam * biggest <= 1e-4 * amplitude / period:
                 # Move the crossings with the orbit while Newton converges, rather than a
                 # pass (and a Newton solve) per move.
@@ -633,6 +642,7 @@ def solve_orbit(kind, dp, mu1, mu2, m1, m2, period, amplitude, ratio, tau, stiff
         new_tb[0] = 0.0
         changed = False
         overflow = False
+        keep_next = False
         for k in range(n):
             if m + 8 >= cap:
                 overflow = True
@@ -654,7 +664,15 @@ def solve_orbit(kind, dp, mu1, mu2, m1, m2, period, amplitude, ratio, tau, stiff
                     new_kinds[m - 1], new_qs[m - 1], new_bodies[m - 1] = (kinds[k], qs[k],
                                                                           bodies[k])
                     diag[k, 1] = math.inf
+                    keep_next = True
                     continue
+            if keep_next:
+                # its start has just moved: keep it whole this pass
+                keep_next = False
+                m += 1
+                new_tb[m] = t1
+                new_kinds[m - 1], new_qs[m - 1], new_bodies[m - 1] = kinds[k], qs[k], bodies[k]
+                continue
             vals[0] = start
             biggest = abs(start)
             for i in range(s):

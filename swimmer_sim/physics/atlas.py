@@ -6,7 +6,8 @@ Carreau-Yasuda Fluid": "the direction of motion can be switched by changing spee
 module tabulates that dependence:
 
 * :func:`net_displacement`: net displacement per cycle at given drive frequencies.
-* :func:`sweep` / :func:`sweep_fluids`: the grid frequency x mass (x fluid) as a :class:`Sweep`.
+* :func:`sweep`: the grid frequency x mass for one fluid as a :class:`Sweep` (grids over every
+  parameter, on Dask: :mod:`swimmer_sim.sweeps`).
 * :func:`direction_map`: for one swimmer, the frequency bands that move it forward and backward,
   the flip frequencies between them (refined by root-finding on the sign change) and the fastest
   frequency in each direction (largest mean speed, net displacement per cycle times frequency),
@@ -33,7 +34,6 @@ from dataclasses import dataclass, replace
 import numpy as np
 from scipy import optimize
 
-from .drag import DragLaw
 from .gait import ReciprocalGait
 from .inchworm import Inchworm
 from .motility import zero_re_net_displacement
@@ -47,7 +47,6 @@ __all__ = [
     "Sweep",
     "net_displacement",
     "sweep",
-    "sweep_fluids",
     "direction_map",
     "direction_map_from_function",
     "direction_of",
@@ -123,6 +122,8 @@ class Sweep:
         The zero-Re (m1 -> 0) limit of the net displacement per cycle, m.
     mass_ratio, drag_ratio, mu1, amplitude, contraction_ratio : float
         The rest of the set-up.
+    v0 : ndarray, shape (F, N), or None
+        COM velocity at the cycle start on each orbit, m/s.
     """
 
     label: str
@@ -139,6 +140,7 @@ class Sweep:
     mu1: float
     amplitude: float
     contraction_ratio: float
+    v0: np.ndarray | None = None
 
     @property
     def periods(self) -> np.ndarray:
@@ -225,6 +227,7 @@ def sweep(model: Inchworm, frequencies, m1, gait_kwargs: Mapping | None = None, 
         mass_ratio=float(model.mass_ratio), drag_ratio=float(model.drag_ratio),
         mu1=float(model.mu1), amplitude=float(np.asarray(gait.amplitude).ravel()[0]),
         contraction_ratio=float(np.asarray(gait.contraction_ratio).ravel()[0]),
+        v0=stack("v0"),
     )
 
 
@@ -239,31 +242,6 @@ def _concat_orbits(parts: list[PeriodicOrbit]) -> PeriodicOrbit:
                          mean_speed=cat("mean_speed"), period=cat("period"),
                          reynolds=cat("reynolds"), cycle_map_slope=cat("cycle_map_slope"),
                          iterations=max(p.iterations for p in parts), status=cat("status"))
-
-
-def sweep_fluids(drags: Mapping[str, DragLaw], frequencies, m1,
-                 gait_kwargs: Mapping | None = None, *, rtol: float = 1e-11,
-                 progress: Callable[[int], None] | None = None,
-                 **model_kwargs) -> dict[str, Sweep]:
-    """:func:`sweep` for several fluids: the grid fluid x frequency x mass.
-
-    Parameters
-    ----------
-    drags : mapping of name -> DragLaw
-    frequencies : array_like, or mapping of name -> array_like
-        Drive frequencies in Hz, common or per fluid (e.g. multiples of each fluid's lambda).
-    m1 : array_like
-        Masses of body 1, kg.
-    gait_kwargs, rtol, progress : as for :func:`sweep`.
-    **model_kwargs
-        ``mass_ratio``, ``mu1``, ``drag_ratio`` of the :class:`Inchworm` (paper defaults).
-    """
-    out = {}
-    for name, drag in drags.items():
-        f = frequencies[name] if isinstance(frequencies, Mapping) else frequencies
-        out[name] = sweep(Inchworm(drag, **model_kwargs), f, m1, gait_kwargs, label=name,
-                          rtol=rtol, progress=progress)
-    return out
 
 
 # --------------------------------------------------------------------------------------------

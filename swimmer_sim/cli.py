@@ -44,6 +44,7 @@ def main(argv=None) -> int:
     parser = build_parser()
     try:
         args = parser.parse_args(argv)
+        args._argv = list(sys.argv[1:] if argv is None else argv)  # for metadata (sweep)
         return int(args.handler(args) or 0)
     except ArgumentError as exc:
         print(f"swimmer-sim: error: {exc}", file=sys.stderr)

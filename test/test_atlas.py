@@ -1,8 +1,7 @@
-"""Direction maps, sweeps and the ``atlas`` / ``sweep`` commands."""
+"""Direction maps, sweeps and the ``atlas`` command (``sweep``: test_sweep_*.py)."""
 
 from __future__ import annotations
 
-import csv
 import json
 import math
 import subprocess
@@ -206,12 +205,6 @@ def test_atlas_text(capsys):
     (["atlas", "--fluid", "synovial", "--m1", "1", "--num", "1"], "--num"),
     (["atlas", "--fluid", "synovial", "--m1", "-1"], "--m1"),
     (["atlas", "--fluid", "synovial", "--m1", "1", "--fmin", "nan"], "--fmin"),
-    (["sweep", "--out", "x", "--fluid", "power"], "--beta"),
-    (["sweep", "--out", "x", "--fluid", "synovial"], "--period"),
-    (["sweep", "--out", "x", "--fluid", "power", "--beta", "2", "--period-lambda", "1"],
-     "--period-lambda"),
-    (["sweep", "--out", "x", "--fluid", "newtonian", "--period", "1", "--n-min", "2",
-      "--n-max", "1"], "--n-max"),
 ])
 def test_bad_arguments_exit_2_with_one_line(argv, name, capsys):
     assert main(argv) == 2
@@ -225,21 +218,3 @@ def test_bad_argument_under_python_m(tmp_path):
                            "--m1", "1"], capture_output=True, text=True, timeout=120)
     assert proc.returncode == 2
     assert len(proc.stderr.strip().splitlines()) == 1 and "--beta" in proc.stderr
-
-
-def test_sweep_command_writes_csv_and_json(tmp_path, capsys):
-    prefix = tmp_path / "sub" / "grid"
-    rc = main(["sweep", "--out", str(prefix), "--fluid", "power", "synovial", "--beta", "2",
-               "--n-min", "-6", "--n-max", "-2", "--n-step", "2", "--period", "1", "--no-progress"])
-    assert rc == 0
-    with open(f"{prefix}.csv") as fh:
-        rows = list(csv.DictReader(fh))
-    assert len(rows) == 2 * 3
-    assert {r["fluid"] for r in rows} == {"power beta=2", "synovial"}
-    assert sorted({float(r["log2_m1"]) for r in rows}) == [-6.0, -4.0, -2.0]
-    doc = json.loads((tmp_path / "sub" / "grid.json").read_text())
-    assert len(doc["rows"]) == 6 and doc["meta"]["mass_ratio"] == 10.0
-    power_rows = [r for r in doc["rows"] if r["fluid"] == "power beta=2"]
-    direct = periodic_orbit(Inchworm(PowerLaw(2.0), m1=2.0**-4), ReciprocalGait(1.0), rtol=1e-10)
-    got = next(r for r in power_rows if r["log2_m1"] == -4.0)["net_displacement_per_cycle_m"]
-    assert got == pytest.approx(float(direct.net_displacement_per_cycle), rel=1e-6)

@@ -39,22 +39,25 @@ def add_swimmer_arguments(parser: argparse.ArgumentParser, *, mass_required=True
     add_ratio_arguments(parser)
 
 
-def add_ratio_arguments(parser: argparse.ArgumentParser) -> None:
+def add_ratio_arguments(parser: argparse.ArgumentParser, *, lists: bool = False) -> None:
     """--contraction-ratio, --mass-ratio, --drag-ratio, --mu1, --amplitude (the paper's set-up).
 
-    The part of :func:`add_swimmer_arguments` that does not name the fluid or the mass, for
-    commands that take lists of those (``sweep``).
+    The part of :func:`add_swimmer_arguments` that does not name the fluid or the mass. With
+    ``lists``, each option takes one or more values (an axis of ``sweep``); the defaults are
+    the same single values.
     """
-    parser.add_argument("--contraction-ratio", type=positive_float, default=0.2,
-                        help="contraction time / expansion time (default 0.2)")
-    parser.add_argument("--mass-ratio", type=positive_float, default=10.0,
-                        help="m2 / m1 (default 10)")
-    parser.add_argument("--drag-ratio", type=positive_float, default=0.1,
-                        help="mu2 / mu1 (default 0.1)")
-    parser.add_argument("--mu1", type=positive_float, default=1.0,
-                        help="drag coefficient of body 1 (default 1)")
-    parser.add_argument("--amplitude", type=positive_float, default=1.0,
-                        help="stroke length in m (default 1)")
+    options = (("--contraction-ratio", 0.2, "contraction time / expansion time"),
+               ("--mass-ratio", 10.0, "m2 / m1"),
+               ("--drag-ratio", 0.1, "mu2 / mu1"),
+               ("--mu1", 1.0, "drag coefficient of body 1"),
+               ("--amplitude", 1.0, "stroke length in m"))
+    for flag, default, text in options:
+        if lists:
+            parser.add_argument(flag, type=positive_float, nargs="+", default=[default],
+                                metavar="X", help=f"{text}, one or more (default {default:g})")
+        else:
+            parser.add_argument(flag, type=positive_float, default=default,
+                                help=f"{text} (default {default:g})")
 
 
 def model_from_args(args, m1=None) -> Inchworm:

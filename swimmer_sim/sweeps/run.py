@@ -276,9 +276,15 @@ class DaskBackend:
         self.client, self.cluster, self.description = client, cluster, description
         self._done = as_completed(loop=client.loop)
         self._token = uuid.uuid4().hex[:8]
+        self._nthreads = (0, -math.inf)  # (count, when): asked of the scheduler every 2 s
 
     def nthreads(self) -> int:
-        return max(1, sum(self.client.nthreads().values()))
+        """Worker threads of the cluster now (workers may come and go)."""
+        count, when = self._nthreads
+        if time.monotonic() - when > 2.0:
+            count = max(1, sum(self.client.nthreads().values()))
+            self._nthreads = (count, time.monotonic())
+        return count
 
     def max_in_flight(self) -> int:
         return 2 * self.nthreads()
@@ -458,7 +464,11 @@ def execute(plan: Plan, backend, *, command_line: str = "", progress: bool = Tru
         planner = ChunkPlanner(grid, plan.todo_runs, chunk_seconds=chunk_seconds,
                                chunk_orbits=chunk_orbits)
         chunks = 0
-        backend.warm(grid)
+        try:
+            backend.warm(grid)
+        except Exception as exc:
+            raise SweepRunError(f"the workers could not start the solver ({type(exc).__name__}: "
+                                f"{exc})") from exc
         start = time.monotonic()
         with tqdm(total=grid.size, initial=done_orbits, unit="orbit", desc="sweep",
                   file=sys.stderr, smoothing=0.1,

@@ -9,6 +9,7 @@ import pytest
 
 from swimmer_sim.analysis.figures import FIGURE_NAMES
 from swimmer_sim.cli import main
+from swimmer_sim.sweeps.table import COLUMNS
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 
@@ -35,11 +36,12 @@ def test_figures_command_writes_the_figure5_data(fast_run):
     _, out, _ = fast_run
     with open(out / "figure5_sweep.csv") as fh:
         rows = list(csv.DictReader(fh))
-    fluids = {r["fluid"] for r in rows}
-    assert "synovial" in fluids and any(f.startswith("power beta=") for f in fluids)
-    assert {"m1_kg", "period_s", "net_displacement_per_cycle_m", "direction"} <= set(rows[0])
+    assert {r["fluid"] for r in rows} == {"power", "synovial"}
+    assert tuple(rows[0]) == COLUMNS  # the sweep table's columns (swimmer-sim sweep)
+    assert {r["beta"] for r in rows if r["fluid"] == "synovial"} == {""}
+    assert all(r["error"] == "" and float(r["v0"]) == float(r["v0"]) for r in rows)
     doc = json.loads((out / "figure5_sweep.json").read_text())
-    assert len(doc["rows"]) == len(rows) and doc["meta"]["fast"] is True
+    assert len(doc["rows"]) == len(rows) and doc["metadata"]["fast"] is True
 
 
 def test_figures_command_writes_claims_and_results(fast_run):

@@ -11,7 +11,6 @@ Set-up: the paper's (:class:`~swimmer_sim.analysis.claims.Setup`).
 
 from __future__ import annotations
 
-import csv
 import json
 import os
 from collections.abc import Callable, Sequence
@@ -335,18 +334,20 @@ def plot_direction_map(dmap: DirectionMap, path, *, title: str = "") -> str:
     return _save(fig, path)
 
 
-def write_sweep_tables(sweeps: Sequence[Sweep], csv_path, json_path, *, meta: dict) -> None:
-    """The sweeps' grid points as a CSV table and a JSON document (``meta`` + ``rows``)."""
-    rows = [r for s in sweeps for r in s.records()]
-    if not rows:
+def write_sweep_tables(cases: Sequence[tuple[str, float | None, Sweep]], csv_path, json_path,
+                       *, meta: dict) -> None:
+    """The sweeps' grid points as a CSV table and a JSON document (``metadata`` + ``rows``).
+
+    ``cases`` are (fluid, beta or None, Sweep); the columns are the sweep table's
+    (:mod:`swimmer_sim.sweeps.table`).
+    """
+    from ..sweeps.table import table_from_atlas, write_table
+
+    tables = [table_from_atlas(s, fluid, beta) for fluid, beta, s in cases]
+    if not sum(t.num_rows for t in tables):
         raise ValueError("no rows to write")
-    with open(csv_path, "w", newline="") as fh:
-        writer = csv.DictWriter(fh, fieldnames=list(rows[0]))
-        writer.writeheader()
-        writer.writerows(rows)
-    with open(json_path, "w") as fh:
-        json.dump(dict(meta=meta, rows=rows), fh, indent=1)
-        fh.write("\n")
+    write_table(csv_path, tables)
+    write_table(json_path, tables, metadata=meta)
 
 
 def _jsonable(x):
@@ -432,7 +433,8 @@ def make_figures(out_dir, *, fast: bool = False, results_path=None,
     paths.append(plot_direction_maps(setup, maps, out("fig6_direction_map.png")))
 
     csv_path, json_path = out("figure5_sweep.csv"), out("figure5_sweep.json")
-    write_sweep_tables([*data.power.values(), data.carreau], csv_path, json_path,
+    cases = [("power", beta, s) for beta, s in data.power.items()]
+    write_sweep_tables([*cases, (setup.fluid, None, data.carreau)], csv_path, json_path,
                        meta=dict(setup_meta(setup), fast=fast, figure="fig5"))
     paths += [csv_path, json_path]
 

@@ -136,6 +136,9 @@ class atomic_file:  # noqa: N801 - used like open()
     def __enter__(self) -> Path:
         fd, name = tempfile.mkstemp(prefix=f".{self.path.name}.", suffix=".tmp",
                                     dir=self.path.parent)
+        umask = os.umask(0o22)
+        os.umask(umask)
+        os.fchmod(fd, 0o666 & ~umask)  # as open() would, not mkstemp's 0600
         os.close(fd)
         self.tmp = Path(name)
         return self.tmp

@@ -28,6 +28,8 @@ __all__ = ["FACET_AXES", "PlotError", "phase_diagram"]
 
 #: Axes that may be selected or faceted.
 FACET_AXES = RATIO_AXES
+#: Panels per row without facets.
+WRAP = 3
 
 
 class PlotError(ValueError):
@@ -122,44 +124,51 @@ def phase_diagram(table, path, *, facet: str | None = None, select: dict | None 
     norm = SymLogNorm(linthresh=linthresh, vmin=-vmax, vmax=vmax, base=10)
     cmap = plt.get_cmap("RdBu").with_extremes(bad="0.75")
 
-    ncol, nrow = len(cases), len(facets)
+    if facet:  # one row per facet value, one column per case
+        panels = [(r, c, case, fv) for r, fv in enumerate(facets) for c, case in enumerate(cases)]
+        nrow, ncol = len(facets), len(cases)
+    else:  # the cases in rows of at most WRAP panels
+        ncol = min(len(cases), WRAP)
+        nrow = -(-len(cases) // ncol)
+        panels = [(i // ncol, i % ncol, case, None) for i, case in enumerate(cases)]
     fig, axes = plt.subplots(nrow, ncol, figsize=(3.6 * ncol + 1.4, 3.1 * nrow + 0.9),
                              squeeze=False, constrained_layout=True)
+    for ax in axes.ravel()[len(panels):]:
+        ax.set_visible(False)
     flips = 0
     mesh = None
-    for r, fv in enumerate(facets):
-        for c, case in enumerate(cases):
-            ax = axes[r][c]
-            sel = keep & (labels == case)
-            if facet:
-                sel &= np.array([_close(v, fv) for v in cols[facet]])
-            xs, ys = np.unique(m1[sel]), np.unique(freq[sel])
-            grid = np.full((ys.size, xs.size), np.nan)
-            tol = np.full((ys.size, xs.size), np.nan)
-            if sel.any():
-                grid[np.searchsorted(ys, freq[sel]), np.searchsorted(xs, m1[sel])] = net[sel]
-                tol[np.searchsorted(ys, freq[sel]), np.searchsorted(xs, m1[sel])] = \
-                    zero_tol * amplitude[sel]
-                mesh = ax.pcolormesh(_edges(xs), _edges(ys), np.ma.masked_invalid(grid),
-                                     cmap=cmap, norm=norm, shading="flat")
-                moving = np.ma.masked_where(~(np.abs(grid) > tol), grid)
-                signs = np.sign(moving.compressed())
-                if xs.size > 1 and ys.size > 1 and signs.size and signs.min() < 0 < signs.max():
-                    ax.contour(xs, ys, moving, levels=[0.0], colors="k", linewidths=1.6)
-                    flips += 1
-                ax.set_xscale("log", base=2)
-                ax.set_yscale("log")
-            head = case if fv is None else f"{case}\n{facet} = {_fmt(fv)}"
-            ax.set_title(head, fontsize=9)
-            if r == nrow - 1:
-                ax.set_xlabel("m1 (kg)")
-            if c == 0:
-                ax.set_ylabel("drive frequency (Hz)")
+    for r, c, case, fv in panels:
+        ax = axes[r][c]
+        sel = keep & (labels == case)
+        if facet:
+            sel &= np.array([_close(v, fv) for v in cols[facet]])
+        xs, ys = np.unique(m1[sel]), np.unique(freq[sel])
+        grid = np.full((ys.size, xs.size), np.nan)
+        tol = np.full((ys.size, xs.size), np.nan)
+        if sel.any():
+            grid[np.searchsorted(ys, freq[sel]), np.searchsorted(xs, m1[sel])] = net[sel]
+            tol[np.searchsorted(ys, freq[sel]), np.searchsorted(xs, m1[sel])] = \
+                zero_tol * amplitude[sel]
+            mesh = ax.pcolormesh(_edges(xs), _edges(ys), np.ma.masked_invalid(grid),
+                                 cmap=cmap, norm=norm, shading="flat")
+            moving = np.ma.masked_where(~(np.abs(grid) > tol), grid)
+            signs = np.sign(moving.compressed())
+            if xs.size > 1 and ys.size > 1 and signs.size and signs.min() < 0 < signs.max():
+                ax.contour(xs, ys, moving, levels=[0.0], colors="k", linewidths=1.6)
+                flips += 1
+            ax.set_xscale("log", base=2)
+            ax.set_yscale("log")
+        head = case if fv is None else f"{case}\n{facet} = {_fmt(fv)}"
+        ax.set_title(head, fontsize=9)
+        if r == nrow - 1 or (r + 1) * ncol + c >= len(panels):
+            ax.set_xlabel("m1 (kg)")
+        if c == 0:
+            ax.set_ylabel("drive frequency (Hz)")
     if mesh is not None:
         bar = fig.colorbar(mesh, ax=axes, shrink=0.9)
         bar.set_label("net displacement per cycle (m)\n> 0 forward (+x, blue), < 0 backward (red)")
     fig.suptitle(title or "Direction phase diagram: black line = flip curve (net = 0); "
-                          "grey = no point", fontsize=10)
+                          "grey = no point or failed", fontsize=10)
     fig.savefig(path, dpi=120)
     plt.close(fig)
     return dict(cases=cases, facets=facets, flips=flips)

@@ -183,8 +183,8 @@ def test_resume_after_sigkill_gives_the_uninterrupted_table(tmp_path):
     assert alive == []
     finished = len(list(parts.glob("blocks-*.parquet")))
     assert not out.exists() and 2 <= finished < 9  # 3 cases x 3 blocks (16, 16, 7)
-    again = subprocess.run(sweep_cmd("--out", str(out), *grid, "--workers", "2", "--resume",
-                                     "--no-progress"),
+    # continued in-process: the backend may change between runs
+    again = subprocess.run(sweep_cmd("--out", str(out), *grid, "--resume", "--no-progress"),
                            capture_output=True, text=True, timeout=180)
     assert again.returncode == 0, again.stderr
     assert "resuming:" in again.stdout and not parts.exists()

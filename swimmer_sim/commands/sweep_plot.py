@@ -20,7 +20,7 @@ _IMAGE_TYPES = (".png", ".pdf", ".svg")
 
 
 def add_arguments(parser):
-    from ..sweeps.plot import FACET_AXES
+    from ..sweeps.grid import RATIO_AXES as FACET_AXES  # as sweeps.plot's, without matplotlib
 
     parser.add_argument("file", metavar="FILE", help="a sweep table (.parquet, .csv or .json)")
     parser.add_argument("--out", required=True, metavar="IMAGE",

@@ -136,6 +136,8 @@ def run(args) -> int:
     print(f"sweep: {grid.describe()}, {backend.description}", flush=True)
     if plan.resumed:
         print(f"resuming: {plan.done_orbits} of {grid.size} orbits already done", flush=True)
+    elif args.resume:
+        print(f"resume: no unfinished sweep in {plan.parts}; starting it", flush=True)
     try:
         summary = sweeps_run.execute(plan, backend, command_line=command_line,
                                      progress=not args.no_progress,

@@ -254,7 +254,8 @@ def read_table(path) -> tuple[pa.Table, dict | None]:
     if fmt == "csv":
         options = pa_csv.ConvertOptions(column_types={f.name: f.type for f in SCHEMA},
                                         strings_can_be_null=True, include_columns=list(COLUMNS))
-        table = pa_csv.read_csv(path, convert_options=options)
+        table = pa_csv.read_csv(path, convert_options=options,
+                                parse_options=pa_csv.ParseOptions(newlines_in_values=True))
         return table.select(list(COLUMNS)).cast(SCHEMA), None
     with open(path) as fh:
         doc = json.load(fh)

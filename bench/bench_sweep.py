@@ -3,12 +3,14 @@
 The same grid (power law beta = 0.5 and 2, synovial; m1 = 2^-8 .. 2^2 kg; five frequencies
 0.1 .. 10 Hz) runs three times in this one process: in-process, with ``--workers 1`` and with
 ``--workers 2``. The grid is sized from a quick in-process timing so that the in-process run
-takes about ``--seconds`` (default 8 s) whatever the solver's speed. Prints orbits/s for each
-run, the speed-up of 2 workers over 1 (target >= 1.7x on 2 cores) and the load average beside
-it (other work on the machine lowers the speed-up). Times are the computation after start-up;
+takes about ``--seconds`` (default 10 s) whatever the solver's speed, and has at least 32 blocks
+of 16 orbits, so that chunks balance over two workers. Prints orbits/s for each
+run, the speed-up of 2 workers over 1 (target >= 1.7x on 2 cores; the fastest of ``--repeat``
+alternating runs each) and the load average beside it (other work on the machine lowers the
+speed-up). Times are the computation after start-up;
 the cluster's start-up time is printed separately.
 
-    .venv/bin/python bench/bench_sweep.py [--seconds 8] [--rtol 1e-11]
+    .venv/bin/python bench/bench_sweep.py [--seconds 10] [--rtol 1e-8]
 """
 
 from __future__ import annotations
@@ -51,26 +53,34 @@ def timed_sweep(grid: Grid, out: Path, rtol: float, workers: int | None):
 
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--seconds", type=float, default=8.0,
-                        help="target in-process compute time (sizes the grid; default 8)")
-    parser.add_argument("--rtol", type=float, default=1e-11,
-                        help="integration tolerance (default 1e-11, the sweep command's)")
+    parser.add_argument("--seconds", type=float, default=10.0,
+                        help="target in-process compute time (sizes the grid; default 10)")
+    parser.add_argument("--rtol", type=float, default=1e-8,
+                        help="integration tolerance (default 1e-8, as the 10^5-orbit sweep of "
+                             "docs/SWEEPS.md)")
+    parser.add_argument("--repeat", type=int, default=2,
+                        help="runs of --workers 1 and 2 each, alternating; the fastest counts "
+                             "(other work on the machine varies; default 2)")
     args = parser.parse_args(argv)
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
-        probe = make_grid(4)
+        probe = make_grid(8)
         summary, _ = timed_sweep(probe, tmp / "probe.parquet", args.rtol, None)
         per_orbit = summary.seconds / summary.computed
-        n_masses = max(8, round(args.seconds / per_orbit / (probe.size / 4)))
+        n_masses = max(8, round(args.seconds / per_orbit / (probe.size / 8)))
+        while make_grid(n_masses).n_blocks < 32:
+            n_masses += 1
         grid = make_grid(n_masses)
         print(f"grid: {grid.describe()} (probe: {per_orbit * 1e3:.2f} ms per orbit), "
               f"rtol {args.rtol:g}, {os.cpu_count()} cores")
         results = {}
         tables = {}
-        for label, workers in (("in-process", None), ("--workers 1", 1), ("--workers 2", 2)):
+        runs = [("in-process", None)] + [("--workers 1", 1), ("--workers 2", 2)] * args.repeat
+        for label, workers in runs:
             before = load()
             summary, startup = timed_sweep(grid, tmp / f"{workers}.parquet", args.rtol, workers)
-            results[label] = summary
+            if label not in results or summary.seconds < results[label].seconds:
+                results[label] = summary
             tables[label] = read_table(tmp / f"{workers}.parquet")[0]
             print(f"{label:12s} {summary.computed} orbits in {summary.seconds:6.2f} s: "
                   f"{summary.orbits_per_second:8.1f} orbits/s in {summary.chunks:3d} chunks "
@@ -78,7 +88,8 @@ def main(argv=None):
                   flush=True)
         one, two = results["--workers 1"], results["--workers 2"]
         speedup = one.seconds / two.seconds
-        print(f"speed-up of --workers 2 over --workers 1: {speedup:.2f}x "
+        print(f"speed-up of --workers 2 over --workers 1 (fastest of {args.repeat} each, "
+              f"alternating): {speedup:.2f}x "
               f"(target >= 1.7x: {'met' if speedup >= 1.7 else 'NOT met'}; {load()})")
         print(f"--workers 1 over in-process: {results['in-process'].seconds / one.seconds:.2f}x "
               "(Dask overhead)")

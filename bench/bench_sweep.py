@@ -92,7 +92,7 @@ def main(argv=None):
               f"alternating): {speedup:.2f}x "
               f"(target >= 1.7x: {'met' if speedup >= 1.7 else 'NOT met'}; {load()})")
         print(f"--workers 1 over in-process: {results['in-process'].seconds / one.seconds:.2f}x "
-              "(Dask overhead)")
+              "(below 1: the cost of going through Dask)")
         same = all(t.equals(tables["in-process"]) for t in tables.values())
         print(f"the three tables are identical: {'yes' if same else 'NO'}")
         return 0 if same else 1

@@ -130,6 +130,7 @@ def dask_cluster(n_workers=2):
                 proc.wait(timeout=10)
 
 
+@pytest.mark.slow
 @pytest.mark.timeout(180)
 def test_an_external_cluster_gives_the_in_process_table(tmp_path):
     local, remote = tmp_path / "local.parquet", tmp_path / "remote.parquet"
@@ -156,6 +157,7 @@ def test_an_external_cluster_gives_the_in_process_table(tmp_path):
 # --- resume after SIGKILL -----------------------------------------------------------------------
 
 
+@pytest.mark.slow
 @pytest.mark.timeout(240)
 def test_resume_after_sigkill_gives_the_uninterrupted_table(tmp_path):
     grid = ["--fluid", "power", "synovial", "--beta", "0.5", "2", "--n-min", "-6", "--n-max", "0",

@@ -106,6 +106,7 @@ def _listening(process):
     return out
 
 
+@pytest.mark.slow
 @pytest.mark.timeout(120)
 def test_a_two_worker_local_cluster_gives_the_same_table(reference, tmp_path):
     backend = sweeps_run.open_backend(workers=2)

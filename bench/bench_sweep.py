@@ -10,7 +10,7 @@ alternating runs each) and the load average beside it (other work on the machine
 speed-up). Times are the computation after start-up;
 the cluster's start-up time is printed separately.
 
-    .venv/bin/python bench/bench_sweep.py [--seconds 10] [--rtol 1e-8]
+    .venv/bin/python bench/bench_sweep.py [--seconds 10] [--rtol 1e-9]
 """
 
 from __future__ import annotations
@@ -55,9 +55,8 @@ def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=10.0,
                         help="target in-process compute time (sizes the grid; default 10)")
-    parser.add_argument("--rtol", type=float, default=1e-8,
-                        help="integration tolerance (default 1e-8, as the 10^5-orbit sweep of "
-                             "docs/SWEEPS.md)")
+    parser.add_argument("--rtol", type=float, default=1e-9,
+                        help="target relative error of each orbit (default 1e-9, periodic_orbit's)")
     parser.add_argument("--repeat", type=int, default=2,
                         help="runs of --workers 1 and 2 each, alternating; the fastest counts "
                              "(other work on the machine varies; default 2)")

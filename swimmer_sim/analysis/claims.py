@@ -46,6 +46,7 @@ from ..physics.atlas import (
     sign_changes,
     sweep,
 )
+from ..physics.steady import DEFAULT_RTOL
 
 __all__ = [
     "Setup", "Check", "Claim", "ReproductionData",
@@ -73,7 +74,7 @@ class Setup:
     power_period: float = 1.0
     fluid: str = "synovial"
     period_multiples: tuple[float, ...] = (0.1, 1.0, 10.0)
-    rtol: float = 1e-11
+    rtol: float = DEFAULT_RTOL
 
     @property
     def lam(self) -> float:

@@ -68,8 +68,9 @@ def add_arguments(parser):
                         help="periods as multiples of the fluid's lambda (Carreau-Yasuda "
                              "fluids only)")
     add_ratio_arguments(parser, lists=True)
-    parser.add_argument("--rtol", type=positive_float, default=1e-11,
-                        help="integration tolerance (default 1e-11)")
+    parser.add_argument("--rtol", type=positive_float, default=None,
+                        help="target relative error of each orbit's net displacement "
+                             "(default: periodic_orbit's, 1e-9)")
     where = parser.add_mutually_exclusive_group()
     where.add_argument("--workers", type=_positive_int, metavar="N",
                        help="run on a Dask LocalCluster of N worker processes (1 thread each, "
@@ -121,9 +122,13 @@ def grid_from_args(args):
 
 def run(args) -> int:
     grid = grid_from_args(args)
-    if not 0 < args.rtol < 1e-3:
+    if args.rtol is not None and not 0 < args.rtol < 1e-3:
         fail(f"argument --rtol: must be in (0, 1e-3), got {args.rtol:g}")
+    from ..physics.steady import DEFAULT_RTOL
     from ..sweeps import run as sweeps_run
+
+    if args.rtol is None:
+        args.rtol = DEFAULT_RTOL
 
     try:
         plan = sweeps_run.prepare(grid, args.out, rtol=args.rtol, resume=args.resume)

@@ -27,7 +27,8 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from swimmer_sim.physics import Inchworm, ReciprocalGait, _kernels, make_drag, periodic_orbit
-from swimmer_sim.physics.integrator import error_floors, flatten_batch
+from swimmer_sim.physics._batch import flatten_batch
+from swimmer_sim.physics.integrator import error_floors
 
 REFERENCE = json.loads((Path(__file__).resolve().parents[1] / "test" / "data"
                         / "orbit_reference.json").read_text())

@@ -18,14 +18,15 @@ the convergence tests in ``test/test_steady.py``.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from . import _kernels
+from ._batch import flatten_batch
 from .gait import ReciprocalGait
 from .inchworm import Inchworm
+from .motility import zero_re_net_displacement
 from .reynolds import effective_reynolds
 
 __all__ = ["Segment", "SegmentSolution", "integrate_segment", "cycle_segment", "hold_segment",
@@ -109,8 +110,6 @@ def error_floors(model: Inchworm, gait: ReciprocalGait):
     then only has to be resolved relative to the net displacement it corrects, not relative to
     its own O(Re) size, and the velocity floor to that over the period.
     """
-    from .motility import zero_re_net_displacement
-
     reynolds = effective_reynolds(model, gait)
     factor = error_floor_factor(reynolds)
     vfloor = factor * gait.amplitude / gait.period
@@ -122,21 +121,6 @@ def error_floors(model: Inchworm, gait: ReciprocalGait):
         # A velocity error e shifts the position by at most e T over a cycle.
         vfloor = np.maximum(vfloor, xfloor / gait.period)
     return vfloor, xfloor
-
-
-def flatten_batch(model: Inchworm, gait: ReciprocalGait | None, *extra):
-    """Broadcast a model, a gait and extra arrays to one batch; flat arrays per quantity."""
-    params = model.drag.parameter_array()
-    gait_arrays = ((gait.period, gait.amplitude, gait.contraction_ratio) if gait is not None
-                   else (1.0, 1.0, 1.0))
-    scalars = (model.m1, model.mass_ratio, model.mu1, model.drag_ratio, *gait_arrays, *extra)
-    shape = np.broadcast_shapes(params.shape[:-1], *[np.shape(a) for a in scalars])
-    size = math.prod(shape)
-    # (0-d values the common case: np.full is several times cheaper than broadcast_to)
-    flat = [np.full(size, float(a)) if np.ndim(a) == 0
-            else np.broadcast_to(np.asarray(a, dtype=float), shape).ravel() for a in scalars]
-    dp = np.broadcast_to(params, (*shape, 5)).reshape(-1, 5)
-    return shape, dp, flat
 
 
 def integrate_segment(model: Inchworm, segment: Segment, v0=0.0, x0=0.0, *, rtol=1e-10,

@@ -18,9 +18,9 @@ import numpy as np
 from numba import njit
 
 from . import _kernels
+from ._batch import flatten_batch
 from .gait import ReciprocalGait, smoothstep5
 from .inchworm import Inchworm
-from .integrator import flatten_batch
 
 __all__ = ["zero_re_velocity", "zero_re_net_displacement"]
 

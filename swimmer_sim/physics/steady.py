@@ -18,15 +18,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import _collocation
+from ._batch import flatten_batch
 from .gait import ReciprocalGait
 from .inchworm import Inchworm
-from .integrator import (
-    SegmentSolution,
-    cycle_segment,
-    error_floors,
-    flatten_batch,
-    integrate_segment,
-)
+from .integrator import SegmentSolution, cycle_segment, error_floors, integrate_segment
 
 __all__ = ["integrate_cycles", "PeriodicOrbit", "periodic_orbit", "STATUS_OK"]
 

@@ -11,12 +11,9 @@ import pkgutil
 import sys
 
 from . import commands
+from .commands._common import ArgumentError
 
 __all__ = ["main", "ArgumentError", "build_parser"]
-
-
-class ArgumentError(Exception):
-    """A bad command-line argument; the message names it."""
 
 
 class _Parser(argparse.ArgumentParser):
@@ -62,8 +59,4 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    # Through the package module, so that ArgumentError is the class the commands raise
-    # (run as `python -m`, this file is also imported a second time as swimmer_sim.cli).
-    from swimmer_sim.cli import main as package_main
-
-    sys.exit(package_main())
+    sys.exit(main())

@@ -7,8 +7,12 @@ import math
 
 from ..physics import FLUID_NAMES, Inchworm, make_drag
 
-__all__ = ["finite_float", "positive_float", "add_swimmer_arguments", "add_ratio_arguments",
-           "model_from_args", "fail"]
+__all__ = ["ArgumentError", "finite_float", "positive_float", "add_swimmer_arguments",
+           "add_ratio_arguments", "model_from_args", "fail"]
+
+
+class ArgumentError(Exception):
+    """A bad command-line argument; the message names it (one line, exit status 2)."""
 
 
 def finite_float(text: str) -> float:
@@ -61,9 +65,7 @@ def add_ratio_arguments(parser: argparse.ArgumentParser, *, lists: bool = False)
 
 
 def model_from_args(args, m1=None) -> Inchworm:
-    """The Inchworm the arguments describe; raises ArgumentError-style ValueError messages."""
-    from ..cli import ArgumentError
-
+    """The Inchworm the arguments describe; an inconsistent --beta raises ArgumentError."""
     if args.fluid == "power" and args.beta is None:
         raise ArgumentError("argument --beta: required with --fluid power")
     if args.fluid != "power" and args.beta is not None:
@@ -74,7 +76,5 @@ def model_from_args(args, m1=None) -> Inchworm:
 
 
 def fail(message: str):
-    """Raise the command line's ArgumentError: one line naming the argument, exit status 2."""
-    from ..cli import ArgumentError
-
+    """Raise :class:`ArgumentError`: one line naming the argument, exit status 2."""
     raise ArgumentError(message)

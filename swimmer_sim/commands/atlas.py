@@ -64,14 +64,8 @@ def _fmt_bands(bands) -> str:
 def run(args) -> int:
     if args.m1 is None:
         fail("argument --m1: required")
-    # model_from_args checks these too, but its error class is lost under `python -m`.
-    if args.fluid == "power" and args.beta is None:
-        fail("argument --beta: required with --fluid power")
-    if args.fluid != "power" and args.beta is not None:
-        fail(f"argument --beta: only applies to --fluid power, not {args.fluid}")
     if args.fmax <= args.fmin:
-        fail(f"argument --fmax: must be > --fmin ({args.fmin:g}), "
-                            f"got {args.fmax:g}")
+        fail(f"argument --fmax: must be > --fmin ({args.fmin:g}), got {args.fmax:g}")
     if args.rtol is not None and not 0 < args.rtol < 1e-3:
         fail(f"argument --rtol: must be in (0, 1e-3), got {args.rtol:g}")
     if args.plot is not None:

@@ -50,10 +50,20 @@ def test_figures_command_writes_claims_and_results(fast_run):
     keys = [c["key"] for c in doc["claims"]]
     for key in ("a", "b", "c", "d", "e", "f", "f'", "sym"):
         assert key in keys
-    for c in doc["claims"]:
-        assert c["status"] in ("reproduced", "partly reproduced", "not reproduced")
+    status = {c["key"]: c["status"] for c in doc["claims"]}
+    # what test_claims shows from the numbers: linear drag and the symmetric gait give zero
+    # net motion; no power law reverses along the mass axis
+    assert status["a"] == status["sym"] == "reproduced"
+    assert status["f'"] == "not reproduced"
     text = results.read_text()
     assert "| # | Paper's claim | Project's numbers | Status | Figure |" in text
+    # the Results table says what claims.json says, row by row
+    marks = {"**reproduced**": "reproduced", "**partly**": "partly reproduced",
+             "**not reproduced**": "not reproduced"}
+    table = {cells[0].removeprefix("| "): marks[cells[3]] for cells in
+             (line.split(" | ") for line in text.splitlines() if line.startswith("| "))
+             if len(cells) >= 5 and cells[3] in marks}
+    assert table == status
     assert "FAST MODE" in text
     assert "figures/fig5_displacement_vs_mass.png" in text
 

@@ -33,6 +33,7 @@ from ..physics import (
 )
 from ..physics.atlas import DirectionMap, Sweep, direction_map, sign_changes
 from . import claims as cl
+from .results_report import results_markdown
 
 matplotlib.use("Agg")
 
@@ -450,7 +451,7 @@ def make_figures(out_dir, *, fast: bool = False, results_path=None,
         fh.write("\n")
     paths.append(out("claims.json"))
     if results_path is not None:
-        text = cl.results_markdown(data, claims, command=command)
+        text = results_markdown(data, claims, command=command)
         with open(results_path, "w") as fh:
             fh.write(text)
         paths.append(str(results_path))

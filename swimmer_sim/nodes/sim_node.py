@@ -60,7 +60,6 @@ real-time factor.
 from __future__ import annotations
 
 import math
-import struct
 import sys
 import time
 
@@ -74,6 +73,9 @@ from ..config import (
     swimmer_config,
 )
 from ..physics.stepper import SwimmerStepper
+from .raw_cdr import RawTemplate as _RawTemplate
+from .raw_cdr import field_setter as _set
+from .raw_cdr import item_setter as _set_item
 from .running import run_node
 from .swimmer_params import NodeParameters
 
@@ -109,83 +111,6 @@ _SWIMMER_NAMES = frozenset(spec.name for spec in SWIMMER_PARAMETERS)
 _BATCH = 256          # state samples per stepper call
 _BUDGET = 0.05        # wall seconds of work per timer callback before commands are handled
 _TIMER_MIN, _TIMER_MAX = 1e-3, 1e-2
-
-
-class _RawTemplate:
-    """A message serialized once, whose few changing fields are patched in, a batch at a time.
-
-    Publishing these bytes skips rclpy's per-message conversion (the bulk of the cost of a
-    20 kHz stream): a batch of messages is one numpy array of template copies whose fields are
-    written column-wise. Field offsets are found by serializing sentinel values; the result is
-    checked by deserializing, and :attr:`ok` is False (use message objects) if anything fails.
-    """
-
-    _DTYPES = {"i": "<i4", "I": "<u4", "d": "<f8"}
-
-    def __init__(self, msg, setters):
-        from rclpy.serialization import deserialize_message, serialize_message
-
-        self.ok = False
-        kinds = [kind for kind, _ in setters]
-        sentinels = [self._sentinel(kind, i) for i, kind in enumerate(kinds)]
-        try:
-            for (_, setter), value in zip(setters, sentinels, strict=True):
-                setter(msg, value)
-            data = bytes(serialize_message(msg))
-            if data[:2] != b"\x00\x01":   # little-endian CDR
-                return
-            self._fields = []
-            for kind, value in zip(kinds, sentinels, strict=True):
-                packed = struct.pack("<" + kind, value)
-                at = data.find(packed)
-                if at < 0 or data.find(packed, at + 1) >= 0:
-                    return
-                self._fields.append((at, len(packed), np.dtype(self._DTYPES[kind])))
-            self._template = np.frombuffer(data, dtype=np.uint8)
-            self.size = len(data)
-            probe = [self._sentinel(kind, i + 17) for i, kind in enumerate(kinds)]
-            packed = self.batch([np.array([value]) for value in probe])[0]
-            decoded = deserialize_message(packed, type(msg))
-            for (_, setter), value in zip(setters, probe, strict=True):
-                setter(msg, value)
-            self.ok = decoded == msg
-        except Exception:  # noqa: BLE001 - any failure means: publish message objects
-            self.ok = False
-
-    @staticmethod
-    def _sentinel(kind, i):
-        if kind == "d":
-            return (1.0 + 0.0123456789 * (i + 1)) * 2.0**-37
-        if kind == "i":
-            return 0x1357_2468 + 977 * (i + 1)
-        return 0x2468_ACE0 + 991 * (i + 1)   # uint32
-
-    def batch(self, columns) -> list[bytes]:
-        """One serialized message per row of ``columns`` (one array per field, in order)."""
-        n = len(columns[0])
-        rows = np.tile(self._template, (n, 1))
-        for (offset, size, dtype), column in zip(self._fields, columns, strict=True):
-            rows[:, offset:offset + size].view(dtype)[:, 0] = column
-        blob = rows.tobytes()
-        size = self.size
-        return [blob[k:k + size] for k in range(0, n * size, size)]
-
-
-def _set(path):
-    *head, last = path.split(".")
-
-    def setter(msg, value):
-        for attr in head:
-            msg = getattr(msg, attr)
-        setattr(msg, last, value)
-    return setter
-
-
-def _set_item(path, index=0):
-    def setter(msg, value):
-        seq = getattr(msg, path)
-        seq[index] = value
-    return setter
 
 
 class SimNode:

@@ -1,11 +1,13 @@
-"""SteeringPlanner, ROS-free: step fitting, cycle boundaries, hysteresis, the unreachable case,
-and learning from measurements when the model is wrong.
+"""FleetPlanner, ROS-free: one planner for one swimmer (steer_node) and for fleets.
 
-Plants: :class:`ToyPlant` (cycles of prescribed net displacement, commands applied with the
-sim_node rules) and :class:`StepperPlant` (the physics of sim_node: a
-:class:`~swimmer_sim.physics.stepper.SwimmerStepper`, possibly of another fluid or mass than the
-planner's model). Both apply a command at the next cycle boundary, or at once from a hold, and
-report each cycle when it has ended, i.e. when the next one is already running.
+One swimmer (what steer_node did and still does): step fitting, cycle boundaries, hysteresis,
+the unreachable case, learning from measurements when the model is wrong (another fluid,
+another mass, both ways), probing. Fleets (fleet_steer_node): goals of opposite sign for the
+pair, three goals for the trio, wrong models, the cone of an uncontrollable fleet. Plants
+(:mod:`fleet_support`): :class:`ToyPlant` (cycles of prescribed net displacement) and
+:class:`FleetPlant` (the physics of the simulation nodes, one SwimmerStepper per swimmer in
+lockstep, possibly of other swimmers than the planner's model), driven closed loop with odom
+at a fixed step of simulation time.
 """
 
 from __future__ import annotations
@@ -14,117 +16,12 @@ import math
 
 import numpy as np
 import pytest
+from fleet_support import MAX_FREQUENCY, FleetPlant, ToyPlant, fleet_maps, run, settle_time
 
-from swimmer_sim.control import MODES, FrequencyTable, PlannerSettings, SteeringPlanner
+from swimmer_sim.control import MODES, FleetPlanner, FrequencyTable, PlannerSettings
 
 M1 = 2.0**-8
-MAX_FREQUENCY = 5.0
-
-
-# ---------------------------------------------------------------------------------- plants
-class ToyPlant:
-    """Cycles whose net displacement is ``step_fn(f)``; no inertia, no glide.
-
-    Within a cycle the position follows x0 + disp * phase + a stroke-like excursion
-    0.3 sin^2(pi phase) m; the velocity is its derivative (at a boundary: disp / period).
-    """
-
-    def __init__(self, step_fn, x=0.0):
-        self.step_fn = step_fn
-        self.t, self.x0 = 0.0, float(x)
-        self.requested = 0.0
-        self.cycle = None                  # (start, period, x_start, displacement)
-        self.commands = []
-
-    def command(self, f):
-        self.commands.append((self.t, f))
-        self.requested = f
-        if self.cycle is None and f > 0:
-            self._start(self.t)
-
-    def _start(self, t):
-        period = 1.0 / self.requested
-        self.cycle = (t, period, self.x0, float(self.step_fn(self.requested)))
-
-    def state(self, t):
-        if self.cycle is None:
-            return self.x0, 0.0
-        start, period, x0, disp = self.cycle
-        p = (t - start) / period
-        x = x0 + disp * p + 0.3 * math.sin(math.pi * p) ** 2
-        v = disp / period + 0.3 * math.pi / period * math.sin(2 * math.pi * p)
-        return x, v
-
-    def advance(self, t):
-        reports = []
-        while self.cycle is not None and self.cycle[0] + self.cycle[1] <= t:
-            start, period, x0, disp = self.cycle
-            reports.append((start, disp, period, disp / period))
-            self.x0 = x0 + disp
-            end = start + period
-            self.cycle = None
-            if self.requested > 0:
-                self._start(end)
-        self.t = t
-        x, v = self.state(t)
-        return reports, x, v
-
-
-class StepperPlant:
-    """sim_node's physics: a SwimmerStepper of the given fluid and mass."""
-
-    def __init__(self, fluid="synovial", m1=M1, report_end_velocity=True):
-        from swimmer_sim.config import swimmer_config
-        from swimmer_sim.physics.stepper import SwimmerStepper
-
-        self.report_end_velocity = report_end_velocity
-        config = swimmer_config(dict(fluid=fluid, m1=m1))
-        self.stepper = SwimmerStepper(config.model(), config.amplitude,
-                                      config.contraction_ratio, 0.0)
-        self.commands = []
-
-    def command(self, f):
-        self.commands.append((self.stepper.time, f))
-        self.stepper.request_frequency(f)
-
-    def advance(self, t):
-        samples, cycles = self.stepper.advance(np.array([t]))
-        end = (lambda c: c.end_velocity) if self.report_end_velocity else (lambda c: math.nan)
-        return ([(c.start_time, c.displacement, c.period, end(c)) for c in cycles],
-                float(samples.position[0]), float(samples.velocity[0]))
-
-
-def run(planner, plant, goals, t_end, dt=0.01, t0=0.0):
-    """Closed loop: ``goals`` [(t, goal)], odom every dt; returns [(t, x, v, mode)]."""
-    t = t0
-    out = []
-    goals = list(goals)
-    while t < t_end - 1e-12:
-        while goals and goals[0][0] <= t + 1e-12:
-            for f in planner.set_goal(goals.pop(0)[1]):
-                plant.command(f)
-        t = round(t + dt, 9)
-        reports, x, v = plant.advance(t)
-        for report in reports:
-            for f in planner.on_cycle(*report):
-                plant.command(f)
-        for f in planner.on_odom(t, x, v):
-            plant.command(f)
-        out.append((t, x, v, planner.mode))
-    return out
-
-
-def settle_time(record, goal, tolerance, t0=0.0):
-    """First time after t0 from which |x - goal| <= tolerance to the end of the record."""
-    inside = None
-    for t, x, _, _ in record:
-        if t < t0:
-            continue
-        if abs(x - goal) > tolerance:
-            inside = None
-        elif inside is None:
-            inside = t
-    return inside
+FLEET_TOLERANCE = 0.05
 
 
 # ---------------------------------------------------------------------------------- tables
@@ -142,16 +39,24 @@ def toy_step(f, forward=True, backward=True):
     return fwd * forward + bwd * backward
 
 
+def x_end(record, swimmer=0):
+    return record[-1][1][swimmer]
+
+
 @pytest.fixture(scope="module")
 def synovial():
     """(DirectionMap, FrequencyTable) of the synovial swimmer at m1 = 2^-8 kg up to 5 Hz."""
     from swimmer_sim.config import swimmer_config
-    from swimmer_sim.nodes.steer_node import build_direction_map
+    from swimmer_sim.control.maps import build_direction_map
 
     return build_direction_map(swimmer_config(dict(fluid="synovial", m1=M1)), MAX_FREQUENCY)
 
 
-# ---------------------------------------------------------------------------------- tests
+def synovial_plant(fluid="synovial", m1=M1, report_end_velocity=True):
+    return FleetPlant([dict(fluid=fluid, m1=m1)], report_end_velocity=report_end_velocity)
+
+
+# ---------------------------------------------------------------------------------- one swimmer
 def test_table_validates_and_interpolates():
     with pytest.raises(ValueError):
         FrequencyTable([1.0, 0.5], [0.1, 0.2])
@@ -170,40 +75,41 @@ def test_table_validates_and_interpolates():
 
 def test_fastest_far_away_fitted_step_near_the_goal():
     table = toy_table()
-    planner = SteeringPlanner(table, PlannerSettings(tolerance=0.03))
+    planner = FleetPlanner(table, PlannerSettings(tolerance=0.03))
     log = " ".join(e.text for e in planner.drain_log())
     assert "fastest forward" in log and "fastest backward" in log
     plant = ToyPlant(lambda f: float(toy_step(f)))
     record = run(planner, plant, [(0.5, -1.6)], 20.0)
     freqs = [f for _, f in plant.commands]
-    best = planner.frequencies[np.argmax(-planner.model.step * planner.frequencies)]
+    best = planner.frequencies[np.argmax(-planner.model.step[0] * planner.frequencies)]
     assert freqs[0] == pytest.approx(best)            # far away: the fastest backward
     assert freqs[-1] == 0.0 and freqs.count(0.0) == 1  # one stop, at the end
     # the cycle before the stop was fitted: smaller than the fastest step
     fitted = [f for f in freqs if f > 0][-1]
     assert abs(float(toy_step(fitted))) < abs(float(toy_step(best)))
-    assert planner.mode == "holding" and abs(record[-1][1] + 1.6) <= 0.015 + 1e-9
+    assert planner.mode == "holding" and abs(x_end(record) + 1.6) <= 0.015 + 1e-9
     st = planner.status()
     assert st.mode == "holding" and st.level == 0 and st.model_source == "model"
     keys = dict(st.key_values())
     for key in ("goal", "position", "distance_to_goal", "commanded_frequency",
                 "best_forward_frequency", "best_backward_frequency", "predicted_step",
-                "measured_step", "model_source"):
+                "measured_step", "model_source", "plan", "reason"):
         assert key in keys
-    assert st.mode in MODES
+    assert not any("." in key for key in keys)        # one swimmer: steer_node's keys
+    assert st.mode in MODES and st.goal == -1.6
 
 
 def test_commands_change_only_at_cycle_boundaries_and_rest():
     """A decision is made when a cycle ends (for the cycle after the running one) or at rest."""
     table = toy_table()
-    planner = SteeringPlanner(table)
+    planner = FleetPlanner(table)
     plant = ToyPlant(lambda f: float(toy_step(f)))
     boundaries = []
     original = plant.advance
 
     def advance(t):
         reports, x, v = original(t)
-        boundaries.extend(start + period for start, _, period, _ in reports)
+        boundaries.extend(start + period for start, _, period, _ in reports[0])
         return reports, x, v
 
     plant.advance = advance
@@ -220,7 +126,7 @@ def test_commands_change_only_at_cycle_boundaries_and_rest():
 def test_hysteresis_holding_resume_and_goal_changes():
     table = toy_table()
     s = PlannerSettings(tolerance=0.03, hysteresis=0.02)
-    planner = SteeringPlanner(table, s)
+    planner = FleetPlanner(table, s)
     planner.on_odom(0.0, 0.0, 0.0)
     assert planner.set_goal(0.01) == [0.0] and planner.mode == "holding"   # within tolerance
     t = 0.0
@@ -240,7 +146,7 @@ def test_hysteresis_holding_resume_and_goal_changes():
 
 def test_goal_behind_without_a_backward_band_is_unreachable():
     table = toy_table(backward=False)
-    planner = SteeringPlanner(table)
+    planner = FleetPlanner(table)
     planner.drain_log()
     plant = ToyPlant(lambda f: float(toy_step(f, backward=False)), x=0.0)
     run(planner, plant, [(0.2, -0.5)], 3.0)
@@ -263,12 +169,12 @@ def test_goal_behind_without_a_backward_band_is_unreachable():
                          ids=["newtonian", "power-law, low Re"])
 def test_scallop_fluids_are_unreachable_both_ways(fluid, beta, m1):
     from swimmer_sim.config import swimmer_config
-    from swimmer_sim.nodes.steer_node import build_direction_map
+    from swimmer_sim.control.maps import build_direction_map
 
     config = swimmer_config(dict(fluid=fluid, beta=beta if beta else math.nan, m1=m1))
     _, table = build_direction_map(config, MAX_FREQUENCY, samples=12)
     for goal in (0.5, -0.5):
-        planner = SteeringPlanner(table)
+        planner = FleetPlanner(table)
         planner.on_odom(0.0, 0.0, 0.0)
         assert planner.set_goal(goal) == []
         st = planner.status()
@@ -284,11 +190,11 @@ def test_nominal_model_reaches_both_goals_and_stays_on_the_model(synovial, repor
     planner reads it off odom.
     """
     dmap, table = synovial
-    planner = SteeringPlanner(table)
-    plant = StepperPlant("synovial", M1, report_end_velocity=reported)
+    planner = FleetPlanner(table)
+    plant = synovial_plant(report_end_velocity=reported)
     record = run(planner, plant, [(0.0, 0.5), (80.0, -0.5)], 90.0)
     assert planner.model_trusted and planner.status().model_source == "model"
-    assert planner.mode == "holding" and abs(record[-1][1] + 0.5) <= 0.03
+    assert planner.mode == "holding" and abs(x_end(record) + 0.5) <= 0.03
     first = [f for t, f in plant.commands if t < 80.0 and f > 0]
     second = [f for t, f in plant.commands if t >= 80.0 and f > 0]
     assert all(dmap.direction_at(f) > 0 for f in first)
@@ -313,11 +219,10 @@ def test_learns_when_the_model_is_wrong(synovial, fluid, m1, goal):
     from swimmer_sim.physics.steady import periodic_orbit
 
     _, table = synovial
-    planner = SteeringPlanner(table)
-    plant = StepperPlant(fluid, m1)
-    record = run(planner, plant, [(0.0, goal)], 150.0)
+    planner = FleetPlanner(table)
+    record = run(planner, synovial_plant(fluid, m1), [(0.0, goal)], 150.0)
     assert planner.mode == "holding", planner.status()
-    assert abs(record[-1][1] - goal) <= 0.03
+    assert abs(x_end(record) - goal) <= 0.03
     st = planner.status()
     assert st.model_source == "measured" and st.level == 1
     assert "model disagrees with measurements" in st.reason
@@ -335,9 +240,6 @@ def test_learns_when_the_model_is_wrong(synovial, fluid, m1, goal):
     for f, step in planner.measured("step").items():
         orbit = periodic_orbit(model, ReciprocalGait(1.0 / f, 1.0, 0.2), rtol=1e-8)
         assert np.sign(step) == np.sign(float(orbit.net_displacement_per_cycle))
-    print(f"\n{fluid} m1 = {m1:g} kg with the synovial 2^-8 model: goal {goal} m reached at "
-          f"t = {planner.goal_reached_at:.2f} s, {planner.moves} moves, "
-          f"{len(planner.measured('first'))} frequencies measured")
 
 
 def test_wrong_fluid_reaches_every_goal_behind_without_overshooting(synovial):
@@ -353,13 +255,14 @@ def test_wrong_fluid_reaches_every_goal_behind_without_overshooting(synovial):
     tolerance = PlannerSettings().tolerance
     missed = []
     for goal in np.round(np.arange(-0.25, -1.0001, -0.05), 2):
-        planner = SteeringPlanner(table)
-        record = run(planner, StepperPlant("blood_tapered", M1), [(0.0, goal)], 150.0, dt=0.04)
+        planner = FleetPlanner(table)
+        record = run(planner, synovial_plant("blood_tapered"), [(0.0, goal)], 150.0, dt=0.04,
+                     until=lambda p: p.mode == "holding")
         rests = [float(e.text.split()[3]) for e in planner.drain_log()
                  if e.text.startswith("at rest at")]
         beyond = [x for x in rests[1:] if x < goal - tolerance]
-        if planner.mode != "holding" or abs(record[-1][1] - goal) > tolerance or beyond:
-            missed.append((float(goal), planner.mode, round(record[-1][1], 4), beyond))
+        if planner.mode != "holding" or abs(x_end(record) - goal) > tolerance or beyond:
+            missed.append((float(goal), planner.mode, round(x_end(record), 4), beyond))
     assert not missed, missed
 
 
@@ -372,17 +275,18 @@ def test_wrong_mass_reaches_goals_both_ways(synovial, m1):
     _, table = synovial
     missed = []
     for goal in (0.1, 0.3, -0.25, -1.0):
-        planner = SteeringPlanner(table)
-        record = run(planner, StepperPlant("synovial", m1), [(0.0, goal)], 200.0, dt=0.04)
-        if planner.mode != "holding" or abs(record[-1][1] - goal) > 0.03:
-            missed.append((goal, planner.mode, round(record[-1][1], 4)))
+        planner = FleetPlanner(table)
+        record = run(planner, synovial_plant("synovial", m1), [(0.0, goal)], 200.0, dt=0.04,
+                     until=lambda p: p.mode == "holding")
+        if planner.mode != "holding" or abs(x_end(record) - goal) > 0.03:
+            missed.append((goal, planner.mode, round(x_end(record), 4)))
     assert not missed, missed
 
 
 def test_probes_when_no_measured_frequency_helps():
     """The model has the bands the wrong way round; the plant moves forward above 1 Hz."""
     table = toy_table()
-    planner = SteeringPlanner(table)
+    planner = FleetPlanner(table)
     plant = ToyPlant(lambda f: -float(toy_step(f)) * 0.2)      # reversed and 5x smaller
     run(planner, plant, [(0.2, 0.3)], 120.0)
     log = [e.text for e in planner.drain_log()]
@@ -397,19 +301,19 @@ def test_probes_when_no_measured_frequency_helps():
 def test_pushed_away_while_holding_resumes(synovial):
     """A reset of the simulation (x -> 0) while holding at the goal: steering resumes."""
     _, table = synovial
-    planner = SteeringPlanner(table)
-    plant = StepperPlant("synovial", M1)
+    planner = FleetPlanner(table)
+    plant = synovial_plant()
     run(planner, plant, [(0.0, -0.5)], 5.0)
     assert planner.mode == "holding"
     plant.stepper.reset()                          # back to x = 0, at rest
     record = run(planner, plant, [], 12.0, t0=5.0)
-    assert planner.mode == "holding" and abs(record[-1][1] + 0.5) <= 0.03
+    assert planner.mode == "holding" and abs(x_end(record) + 0.5) <= 0.03
     assert any(t > 5.0 and f > 0 for t, f in plant.commands)
 
 
 def test_clearing_the_goal_stops_the_swimmer():
     table = toy_table()
-    planner = SteeringPlanner(table)
+    planner = FleetPlanner(table)
     plant = ToyPlant(lambda f: float(toy_step(f)))
     run(planner, plant, [(0.1, -10.0)], 1.2)
     assert planner.mode.startswith("driving") or planner.mode == "settling"
@@ -419,3 +323,186 @@ def test_clearing_the_goal_stops_the_swimmer():
         plant.command(f)
     run(planner, plant, [], 5.0, t0=1.2)
     assert planner.mode == "idle" and plant.cycle is None
+
+
+def test_late_commands_do_not_lock_out_the_fast_band(synovial):
+    """A command that lands a cycle late restricts the planner to longer cycles; when only the
+    shorter ones can help (the backward band, above 0.37 Hz) it uses them again instead of
+    declaring the goal unreachable."""
+    _, table = synovial
+    planner = FleetPlanner(table)
+    plant = synovial_plant()
+    planner._min_period = 1.0 / 0.05                # as after a late cycle at 0.1 Hz
+    record = run(planner, plant, [(0.0, -0.5)], 20.0, until=lambda p: p.mode == "holding")
+    log = " ".join(e.text for e in planner.drain_log())
+    assert "using the higher frequencies again" in log
+    assert planner.mode == "holding" and abs(x_end(record) + 0.5) <= 0.03
+
+
+# ---------------------------------------------------------------------------------- fleets
+def fleet_planner(name, tolerance=FLEET_TOLERANCE):
+    fleet, maps = fleet_maps(name)
+    return fleet, FleetPlanner(maps.tables, PlannerSettings(tolerance=tolerance),
+                               names=fleet.names)
+
+
+def boundaries_of(plant):
+    """Wrap the plant's advance to collect the cycle boundaries (end times) of swimmer 0."""
+    ends = []
+    original = plant.advance
+
+    def advance(t):
+        reports, x, v = original(t)
+        ends.extend(start + period for start, _, period, _ in reports[0])
+        return reports, x, v
+
+    plant.advance = advance
+    return ends
+
+
+def assert_all_within(planner, record, goals, tolerance):
+    x = record[-1][1]
+    assert planner.mode == "holding", planner.status()
+    for i, goal in enumerate(goals):
+        assert abs(x[i] - goal) <= tolerance, (i, x, goals)
+    assert all(abs(v) < 1e-3 for v in record[-1][2])
+
+
+def test_pair_reaches_goals_of_opposite_sign():
+    """config/fleets/pair.yaml: s1 to +0.3 m, s2 to -0.2 m with one frequency sequence.
+
+    Every command is decided at a cycle boundary (or at the start, from rest); the plan mixes
+    frequencies of both signs of the flip band (the goals need both); the model is the plant's
+    physics, so it stays trusted; the status has the fleet's keys and each swimmer's, prefixed.
+    """
+    fleet, planner = fleet_planner("pair")
+    goals = list(fleet.goals)
+    assert goals[0] > 0 > goals[1]
+    plant = FleetPlant([s.config for s in fleet.swimmers])
+    ends = boundaries_of(plant)
+    record = run(planner, plant, [(0.0, goals)], 600.0, dt=0.04,
+                 until=lambda p: p.mode == "holding")
+    assert_all_within(planner, record, goals, FLEET_TOLERANCE)
+    assert planner.model_trusted
+    start = plant.commands[0][0]                  # from rest, once every swimmer was seen
+    for t, f in plant.commands[1:]:
+        assert t == start or any(0.0 <= t - b <= 0.04 + 1e-9 for b in ends), (t, f)
+    used = {f for _, f in plant.commands if f > 0}
+    flips = [t.flips[0] for t in planner.tables]
+    assert any(f > max(flips) for f in used) and any(f < min(flips) for f in used)
+    keys = dict(planner.status().key_values())
+    for key in ("commanded_frequency", "model_source", "s1.goal", "s1.distance_to_goal",
+                "s2.position", "s2.distance_to_goal"):
+        assert key in keys
+    assert float(keys["s1.goal"]) == goals[0] and keys["commanded_frequency"] == "0"
+
+
+def test_trio_reaches_three_goals():
+    """config/fleets/trio.yaml: three swimmers, three different goals, one frequency."""
+    fleet, planner = fleet_planner("trio")
+    goals = list(fleet.goals)
+    assert len(set(goals)) == 3
+    plant = FleetPlant([s.config for s in fleet.swimmers])
+    record = run(planner, plant, [(0.0, goals)], 600.0, dt=0.04,
+                 until=lambda p: p.mode == "holding")
+    assert_all_within(planner, record, goals, FLEET_TOLERANCE)
+    # then new goals from there: the trio goes on from where it came to rest
+    goals2 = [g + d for g, d in zip(goals, (-0.2, 0.1, -0.1), strict=True)]
+    t0 = record[-1][0]
+    record = run(planner, plant, [(t0, goals2)], t0 + 600.0, dt=0.04, t0=t0,
+                 until=lambda p: p.mode == "holding" and p.goals[0] == goals2[0])
+    assert_all_within(planner, record, goals2, FLEET_TOLERANCE)
+
+
+@pytest.mark.parametrize("name, goals, plant_changes", [
+    ("pair", None, [dict(m1=2.0**-9), dict(m1=2.0**-9)]),
+    ("trio", None, [dict(m1=2.0**-7)] * 3),
+], ids=["pair, m1 = 2^-9 kg", "trio, m1 = 2^-7 kg"])
+def test_fleet_learns_when_the_model_is_wrong(name, goals, plant_changes):
+    """The planner believes m1 = 2^-8 kg, the plant's swimmers are lighter / heavier: the model
+    is found wrong, the fleet steers on what it measured (per swimmer), and every swimmer
+    reaches its goal."""
+    import dataclasses
+
+    fleet, planner = fleet_planner(name)
+    goals = goals or list(fleet.goals)
+    configs = [dataclasses.replace(s.config, **c) for s, c in zip(fleet.swimmers, plant_changes,
+                                                                  strict=True)]
+    plant = FleetPlant(configs)
+    record = run(planner, plant, [(0.0, goals)], 1500.0, dt=0.04,
+                 until=lambda p: p.mode == "holding")
+    assert_all_within(planner, record, goals, FLEET_TOLERANCE)
+    st = planner.status()
+    assert st.model_source == "measured" and "model disagrees" in st.reason
+    assert planner.measured("first", swimmer=len(goals) - 1)
+
+
+def test_uncontrollable_fleet_outside_its_cone_is_unreachable_inside_reached():
+    """config/fleets/mirrored_pair.yaml: d_2 = -d_1, the cone is the line x_2 = -x_1. Goals off
+    it are unreachable: reported, with the direction, and nothing is commanded; goals on it
+    are reached."""
+    fleet, planner = fleet_planner("mirrored_pair")
+    plant = FleetPlant([s.config for s in fleet.swimmers])
+    planner.drain_log()
+    run(planner, plant, [(0.0, [0.2, 0.2])], 2.0)
+    st = planner.status()
+    assert st.mode == "unreachable" and st.level == 2
+    assert "outside the positive cone" in st.reason and "(+0.707, +0.707)" in st.reason
+    assert plant.commands == []
+    errors = [e for e in planner.drain_log() if e.level == "error"]
+    assert len(errors) == 1
+    goals = list(fleet.goals)                     # on the line: reachable
+    assert goals[0] == -goals[1]
+    record = run(planner, plant, [(2.0, goals)], 300.0, dt=0.04, t0=2.0,
+                 until=lambda p: p.mode == "holding")
+    assert_all_within(planner, record, goals, FLEET_TOLERANCE)
+    t0 = record[-1][0]
+    run(planner, plant, [(t0, [0.5, 0.0])], t0 + 2.0, t0=t0)     # off the line again
+    assert planner.mode == "unreachable"
+    assert not any(t > t0 and f > 0 for t, f in plant.commands)
+
+
+def test_a_swimmer_without_a_goal_moves_freely():
+    """Only s2 of the pair has a goal: the plan serves it alone (s1 goes where it goes)."""
+    fleet, planner = fleet_planner("pair")
+    plant = FleetPlant([s.config for s in fleet.swimmers])
+    record = run(planner, plant, [(0.0, [None, -0.4])], 300.0, dt=0.04,
+                 until=lambda p: p.mode == "holding")
+    assert planner.mode == "holding" and abs(record[-1][1][1] + 0.4) <= FLEET_TOLERANCE
+    st = planner.status()
+    assert math.isnan(st.swimmers[0].goal) and math.isnan(st.swimmers[0].distance_to_goal)
+    assert planner.set_goals([None, None]) == [] and planner.mode == "idle"
+
+
+def test_set_goals_checks_its_input():
+    fleet, planner = fleet_planner("pair")
+    with pytest.raises(ValueError):
+        planner.set_goals([0.1])
+    with pytest.raises(ValueError):
+        planner.set_goals([0.1, math.inf])
+
+
+def test_time_to_go_is_the_linear_program():
+    """TimeToGo (the gauge of the velocity hull) = min sum t_k s.t. sum t_k u_k = e, t >= 0."""
+    from scipy.optimize import linprog
+
+    from swimmer_sim.control.policy import TimeToGo
+
+    rng = np.random.default_rng(3)
+    for n in (1, 2, 3):
+        u = rng.normal(size=(30, n))
+        if n == 1:
+            u = np.abs(u)                          # one side only: the other is unreachable
+        ttg = TimeToGo(u, np.ones(30))
+        e = rng.normal(size=(n, 40))
+        time, _ = ttg(e)
+        for k in range(40):
+            res = linprog(np.ones(30), A_eq=u.T, b_eq=e[:, k], bounds=(0, None),
+                          method="highs")
+            want = res.fun if res.status == 0 else math.inf
+            assert time[k] == pytest.approx(want, rel=1e-6, abs=1e-9), (n, k)
+    # a degenerate set (a line): off the line is unreachable beyond the tolerance
+    line = np.array([[1.0, -1.0], [-2.0, 2.0]])
+    ttg = TimeToGo(line, np.ones(2), perpendicular=0.01)
+    time, _ = ttg(np.array([[1.0, 1.0, 1.005], [-1.0, 1.0, -0.995]]))
+    assert time[0] == pytest.approx(1.0) and math.isinf(time[1]) and math.isfinite(time[2])

@@ -58,7 +58,8 @@ from pathlib import Path
 __all__ = [
     "NodeSpec", "ManagedProcess", "Supervisor", "NodeExitedError", "NodeNotReadyError",
     "node_command", "ros_args", "sim_node", "steer_node", "recorder", "config_file",
-    "CONFIG_DIR",
+    "CONFIG_DIR", "fleet_file", "fleet_sim_node", "fleet_steer_node", "fleet_topics",
+    "fleet_recorder", "FIELD_TOPIC",
 ]
 
 #: The package's parameter files (source checkout or installed share directory).
@@ -175,6 +176,67 @@ def steer_node(params_file=None, *, namespace=None, name="steer_node", **params)
             _params_files(params_file), params, namespace,
             name=None if name == "steer_node" else name),
         ready=r"direction map of", stop_order=0)
+
+
+#: The shared drive-frequency topic of a fleet (the field every swimmer obeys).
+FIELD_TOPIC = "/field/drive_frequency"
+
+
+def fleet_file(name: str) -> Path:
+    """``config/fleets/<name>.yaml`` of the package (source tree, else ``<prefix>/share``)."""
+    for base in (CONFIG_DIR / "fleets", Path(sys.prefix) / "share" / "swimmer_sim" / "config"
+                 / "fleets"):
+        path = base / f"{name}.yaml"
+        if path.is_file():
+            return path
+    raise FileNotFoundError(f"no fleet file {name!r} in {CONFIG_DIR / 'fleets'}")
+
+
+def fleet_sim_node(fleet, *, namespace=None, name="fleet_sim_node", **params) -> NodeSpec:
+    """``fleet_sim_node`` simulating the fleet file ``fleet`` (a path), ``-p`` overrides
+    (real_time_factor, publish_rate, frequency_topic, ...)."""
+    params = {"fleet_file": str(Path(fleet).resolve()), **params}
+    return NodeSpec(
+        name=name,
+        command=node_command("fleet_sim_node", "swimmer_sim.nodes.fleet_sim_node") + ros_args(
+            (), params, namespace, name=None if name == "fleet_sim_node" else name),
+        ready=r"simulating a fleet", stop_order=1)
+
+
+def fleet_steer_node(fleet, *, goals: Mapping | None = None, namespace=None,
+                     name="fleet_steer_node", **params) -> NodeSpec:
+    """``fleet_steer_node`` for the fleet file ``fleet``; ``goals`` {swimmer name: m} override
+    the file's (NaN: none); ``-p`` overrides (tolerance, max_frequency, ...)."""
+    params = {"fleet_file": str(Path(fleet).resolve()), **params}
+    for swimmer, goal in (goals or {}).items():
+        params[f"{swimmer}.goal"] = float(goal)
+    return NodeSpec(
+        name=name,
+        command=node_command("fleet_steer_node", "swimmer_sim.nodes.fleet_steer_node")
+        + ros_args((), params, namespace, name=None if name == "fleet_steer_node" else name),
+        ready=r"fleet maps of", stop_order=0)
+
+
+def fleet_topics(names, frequency_topic: str = FIELD_TOPIC) -> list[str]:
+    """The topics of a fleet (swimmer ``names``): the shared frequency, ``fleet_status``,
+    ``/clock`` and every swimmer's ``odom``, ``joint_states``, ``cycle`` and ``goal`` (relative
+    to the recorder's namespace, like the nodes')."""
+    topics = [frequency_topic, "fleet_status", "/clock"]
+    for swimmer in names:
+        topics += [f"{swimmer}/{t}" for t in ("odom", "joint_states", "cycle", "goal")]
+    return topics
+
+
+def fleet_recorder(output, fleet, *, frequency_topic: str = FIELD_TOPIC, **params) -> NodeSpec:
+    """The ``recorder`` of a fleet: :func:`recorder` with the :func:`fleet_topics` of the
+    fleet file ``fleet`` (or a Fleet) and the fleet nodes' parameters in the bag's custom
+    data."""
+    from .fleet import Fleet, load_fleet
+
+    fleet = fleet if isinstance(fleet, Fleet) else load_fleet(fleet)
+    params.setdefault("topics", fleet_topics(fleet.names, frequency_topic))
+    params.setdefault("parameter_nodes", ["fleet_sim_node", "fleet_steer_node"])
+    return recorder(output, **params)
 
 
 def recorder(output, *, namespace=None, name="recorder", flush_period=0.25,

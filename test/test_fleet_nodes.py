@@ -367,3 +367,47 @@ def test_fleet_nodes_in_process(rclpy_context):
         if steer is not None:
             steer.destroy()
         sim.destroy()
+
+
+def test_command_in_force_reaches_a_late_subscriber(rclpy_context):
+    """The steering nodes' CommandPublisher: a subscription that matches after the command
+    gets the command in force; before the first command nothing is sent."""
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from std_msgs.msg import Float64
+
+    from swimmer_sim.nodes.command_publisher import CommandPublisher
+
+    qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+    talker = rclpy.create_node("talker", context=rclpy_context, namespace="/late")
+    executor = SingleThreadedExecutor(context=rclpy_context)
+    executor.add_node(talker)
+    spin = lambda t: executor.spin_once(timeout_sec=t)  # noqa: E731
+    listeners = []
+    try:
+        pub = CommandPublisher(talker, "field/drive_frequency", qos)
+        early = rclpy.create_node("early", context=rclpy_context, namespace="/late")
+        listeners.append(early)
+        executor.add_node(early)
+        got_early = []
+        early.create_subscription(Float64, "field/drive_frequency",
+                                  lambda m: got_early.append(m.data), qos)
+        wait_for(lambda: pub.matched == 1, 10.0, spin=spin, message="the first match")
+        assert pub.sent == 0 and got_early == []          # nothing in force yet
+        pub.publish(0.7)
+        wait_for(lambda: got_early == [0.7], 10.0, spin=spin, message="the command")
+        late = rclpy.create_node("late", context=rclpy_context, namespace="/late")
+        listeners.append(late)
+        executor.add_node(late)
+        got_late = []
+        late.create_subscription(Float64, "field/drive_frequency",
+                                 lambda m: got_late.append(m.data), qos)
+        wait_for(lambda: got_late == [0.7], 10.0, spin=spin,
+                 message="the command in force at the late subscriber")
+        assert pub.resent == 1 and pub.matched == 2 and pub.last == 0.7
+    finally:
+        executor.shutdown(timeout_sec=1.0)
+        for node in listeners:
+            node.destroy_node()
+        talker.destroy_node()

@@ -82,8 +82,9 @@ class TimeToGo:
     """
 
     def __init__(self, velocities, periods, perpendicular: float = 0.0):
-        u = np.asarray(velocities, dtype=float).reshape(-1, np.shape(velocities)[-1]
-                                                         if np.ndim(velocities) > 1 else 1)
+        u = np.asarray(velocities, dtype=float)
+        if u.ndim != 2:
+            raise ValueError(f"velocities must have shape (K, N), got {u.shape}")
         self.n = u.shape[1]
         self.periods = np.asarray(periods, dtype=float).reshape(-1)
         self.perpendicular = float(perpendicular)

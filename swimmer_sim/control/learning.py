@@ -34,6 +34,9 @@ __all__ = ["KINDS", "Measurements", "disagrees", "believe", "trend"]
 #: Measured quantities (arrays of shape (N, F) in :class:`Measurements`).
 KINDS = ("step", "first", "coast", "v0", "v1", "d1")
 
+# A glide sample replaces one whose velocity is within this fraction of its own.
+_SAME_VELOCITY = 1e-3
+
 #: Words for a log line about a disagreeing measurement.
 WHAT = {"step": "net displacement per cycle", "first": "first cycle from rest",
         "coast": "glide after stopping"}
@@ -61,7 +64,7 @@ class Measurements:
         """A sample (velocity m/s, glide m) of the swimmer's glide C(v); replaces one at
         (almost) the same velocity."""
         pairs = [p for p in self.glides[swimmer]
-                 if abs(p[0] - velocity) > 1e-3 * abs(velocity)]
+                 if abs(p[0] - velocity) > _SAME_VELOCITY * abs(velocity)]
         pairs.append((float(velocity), float(glide)))
         self.glides[swimmer] = pairs
 

@@ -114,6 +114,9 @@ MODES = ("waiting", "idle", "driving", "driving_forward", "driving_backward", "s
 _LEVEL_OK, _LEVEL_WARN, _LEVEL_ERROR = 0, 1, 2
 _TIME_EPS = 1e-9           # s (relative to max(1, t)): equal boundary times
 _HISTORY = 20000           # odom samples kept per swimmer
+_SAME_FREQUENCY = 1e-6     # |log(f / candidate)| below this: that candidate
+_DT_WEIGHT = 0.1           # weight of a new spacing in the odom spacing's moving average
+_DT_JUMP = 10.0            # a gap is counted as at most this many typical spacings
 
 
 def candidate_frequencies(tables: Sequence[FrequencyTable], per_decade: int) -> np.ndarray:
@@ -408,7 +411,8 @@ class FleetPlanner:
         if hist and t > hist[-1][0]:                # typical sample spacing (EMA)
             dt = t - hist[-1][0]
             old = self._dt[i]
-            self._dt[i] = dt if math.isnan(old) else 0.9 * old + 0.1 * min(dt, 10 * old)
+            self._dt[i] = dt if math.isnan(old) else ((1.0 - _DT_WEIGHT) * old
+                                                      + _DT_WEIGHT * min(dt, _DT_JUMP * old))
         hist.append((t, x, v))
         self._t[i], self.x[i], self.v[i] = t, x, v
         self.t = t if math.isnan(self.t) else max(self.t, t)
@@ -588,7 +592,7 @@ class FleetPlanner:
         if freq is None or not (freq > 0 and math.isfinite(freq)):
             return None
         i = int(np.argmin(np.abs(np.log(self.frequencies / freq))))
-        return i if abs(math.log(self.frequencies[i] / freq)) < 1e-6 else None
+        return i if abs(math.log(self.frequencies[i] / freq)) < _SAME_FREQUENCY else None
 
     # ------------------------------------------------------------------ learning
     def _learn(self, kind: str, i: int, idx: int, value: float, freq: float, model=None):

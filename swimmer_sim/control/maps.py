@@ -363,10 +363,12 @@ def build_fleet_maps(configs: Sequence, max_frequency: float, *, names: Sequence
         segment = cycle_segment(gait)
         v_orbit = v0[rows].reshape(-1)
         first[rows] = np.asarray(integrate_segment(model, segment, 0.0, 0.0,
-                                                   rtol=settings.rtol).com_displacement,
+                                                   rtol=settings.transient_rtol)
+                                 .com_displacement,
                                  dtype=float).reshape(rows.size, -1)
         sens[rows] = np.asarray(integrate_segment(model, segment, v_orbit, 0.0,
-                                                  rtol=settings.rtol, sensitivity=True)
+                                                  rtol=settings.transient_rtol,
+                                                  sensitivity=True)
                                 .displacement_sensitivity, dtype=float).reshape(rows.size, -1)
         glide = np.zeros(v_orbit.shape)
         v = v_orbit.copy()
@@ -374,7 +376,7 @@ def build_fleet_maps(configs: Sequence, max_frequency: float, *, names: Sequence
         length = 1.0
         for _ in range(settings.glide_rounds):       # the drive stopped: glide until at rest
             sol = integrate_segment(model, hold_segment(np.full(v.shape, length)), v, 0.0,
-                                    rtol=settings.rtol)
+                                    rtol=settings.transient_rtol)
             glide += np.asarray(sol.com_displacement, dtype=float)
             v = np.asarray(sol.com_velocity, dtype=float)
             if np.all(np.abs(v) <= settings.rest_velocity * amp * fmax):

@@ -200,7 +200,11 @@ class MapSettings:
     samples : int (24)
         Log-spaced frequencies sampled before refinement.
     rtol : float (1e-8)
-        Integration tolerance of each orbit and cycle (net displacements to ~1e-8 m).
+        Target relative error of each orbit's net displacement (``periodic_orbit``).
+    transient_rtol : float (1e-7)
+        Local tolerance of the SDIRK integrations of the transients: the first cycle from
+        rest, the sensitivity dx(T)/dv(0) and the glide after a stop (planning quantities: the
+        planner's tolerance is centimetres, and it learns the real ones from the cycles).
     zero_tol : float (1e-9)
         Net displacements per cycle up to ``zero_tol * amplitude`` are no motion.
     flip_xtol : float (1e-4)
@@ -221,6 +225,7 @@ class MapSettings:
     min_frequency: float = 0.01
     samples: int = 24
     rtol: float = 1e-8
+    transient_rtol: float = 1e-7
     zero_tol: float = 1e-9
     flip_xtol: float = 1e-4
     best_xtol: float = 1e-3

@@ -44,6 +44,9 @@ STAGES = 10
 #: The absolute floor of the target error of the net displacement, in units of the amplitude
 #: and of rtol: at rtol 1e-9 the floor is 1e-12 A, a tenth of the accuracy claim's.
 XFLOOR = 1e-3
+#: Below this Re a Carreau-Yasuda orbit's body-velocity zeros get no breakpoint: the cycle map
+#: amplifies what a piece misses there only by 1 / (1 - P') ~ Re.
+CROSSING_REYNOLDS = 10.0
 #: Largest number of pieces of one orbit.
 MAX_PIECES = 2048
 #: Piece kinds: an ordinary piece, one that ends at a zero of a body velocity (t* at its
@@ -65,7 +68,8 @@ _EPS = 2.220446049250313e-16
 def radau_tableau(s: int):
     """Right Radau points ``c`` (c_s = 1), the Radau IIA matrix ``A``; for the s + 1 points
     (0, c_1, .., c_s), their barycentric weights and the matrix taking values to Legendre
-    coefficients on [0, 1]; and s + 2 Gauss-Legendre points and weights on [0, 1]."""
+    coefficients on [0, 1]; s + 2 Gauss-Legendre points and weights on [0, 1], and the matrix
+    taking the values at the s + 1 points to the polynomial's values at the Gauss points."""
     x = roots_jacobi(s - 1, 1.0, 0.0)[0] if s > 1 else np.empty(0)
     c = np.concatenate([(x + 1.0) / 2.0, [1.0]])
     g, gw = np.polynomial.legendre.leggauss(s + 2)
@@ -85,7 +89,14 @@ def radau_tableau(s: int):
     vander = np.polynomial.legendre.legvander(2.0 * points - 1.0, s)
     to_legendre = np.linalg.inv(vander)
     gx, gw = np.polynomial.legendre.leggauss(s + 2)
-    return c, a, points, bary, to_legendre, (gx + 1.0) / 2.0, gw / 2.0
+    gx, gw = (gx + 1.0) / 2.0, gw / 2.0
+    # values at the s + 1 points -> values at the Gauss points (Lagrange)
+    to_gauss = np.ones((gx.size, s + 1))
+    for j in range(s + 1):
+        for k in range(s + 1):
+            if k != j:
+                to_gauss[:, j] *= (gx - points[k]) / (points[j] - points[k])
+    return c, a, points, bary, to_legendre, gx, gw, to_gauss
 
 
 def kink_substitution(kind: int, dp) -> tuple[float, float]:
@@ -109,7 +120,7 @@ def kink_substitution(kind: int, dp) -> tuple[float, float]:
         return float(math.ceil(2.0 / beta)), beta
     if kind == CARREAU:
         a = float(dp[3])
-        if (a == round(a) and round(a) % 2 == 0) or 1.0 + a > 4.0:
+        if a == round(a) and round(a) % 2 == 0:
             return 0.0, 0.0
         return 1.0, 1.0 + a
     return 0.0, 0.0
@@ -461,7 +472,7 @@ def _transfer(tb, kinds, qs, n, v, new_tb, new_kinds, new_qs, m, new_v, c, point
 @njit(cache=True)
 def solve_orbit(kind, dp, mu1, mu2, m1, m2, period, amplitude, ratio, tau, stiff, v_guess,
                 has_guess, rtol, xfloor, q_kink, kink_power, c, a, points, bary, to_legendre,
-                gx, gw,
+                gx, gw, to_gauss,
                 n_initial, max_newton, max_passes, work, mesh, ints, diag):
     """Periodic orbit of one swimmer by collocation; see the module docstring.
 
@@ -686,40 +697,43 @@ def solve_orbit(kind, dp, mu1, mu2, m1, m2, period, amplitude, ratio, tau, stiff
                 top = max(top, abs(coef))
             # (what rounding of the values alone leaves in those coefficients is no error)
             top = max(0.0, top - 16.0 * s * _EPS * biggest)
-            # The drag along the piece's polynomial, by Gauss quadrature against the Radau
-            # sum: what collocation misses of the velocity change over the piece. A stiff
-            # piece damps it (by about 1 + h |F_v| / M).
-            quad = 0.0
-            size = 0.0
-            for g in range(gx.size):
-                vg = vref + _interpolate(points, bary, start, v[k], gx[g])
-                x, dx = _phi(kinds[k], qs[k], gx[g])
-                rdg = gait_shape((t0 + x * h) / period, period, amplitude, ratio)[1]
-                e1 = eta_slope(kind, dp, vg + l1 * rdg)[0]
-                e2 = eta_slope(kind, dp, vg - l2 * rdg)[0]
-                quad -= gw[g] * dx * (mu1 * e1 + mu2 * e2)
-                size += gw[g] * dx * (mu1 * abs(e1) + mu2 * abs(e2))
-            evaluations += gx.size
-            radau = 0.0
-            stiffness = 0.0
-            for i in range(s):
-                radau += b[i] * (weight[k, i] / h) * force[k, i]
-                size += b[i] * (weight[k, i] / h) * mag[k, i]
-                stiffness = max(stiffness, abs(slope[k, i]))
-            # the two drag terms nearly cancel where the orbit is stiff: their rounding is no
-            # error either
-            qerr = (max(0.0, abs(quad - radau) - 16.0 * _EPS * size) * h / total
-                    / (1.0 + h * stiffness / total))
-            # and the rounding of the values, which the drag slope carries into it
-            qerr = max(0.0, qerr - 16.0 * s * _EPS * biggest)
             allowed = vtol * max(1.0, period / (64.0 * h))
-            # an end-value error e costs the net about e times how long it lasts: the cycle
-            # map carries it for T / (1 - P'), but a stiff piece's relaxation (M / |F_v|)
-            # forgets it sooner
-            memory = min(period / closure, total / stiffness) if stiffness > 0.0 else (
-                period / closure)
-            allowed_q = vtol * h / memory
-            excess = max(top / allowed, qerr / allowed_q)
+            excess = top / allowed
+            if excess <= 1.0:
+                # The drag along the piece's polynomial, by Gauss quadrature against the Radau
+                # sum: what collocation misses of the velocity change over the piece. A stiff
+                # piece damps it (by about 1 + h |F_v| / M). (Not needed where the piece is
+                # split anyway.)
+                quad = 0.0
+                size = 0.0
+                for g in range(gx.size):
+                    vg = vref
+                    for j in range(s + 1):
+                        vg += to_gauss[g, j] * vals[j]
+                    x, dx = _phi(kinds[k], qs[k], gx[g])
+                    rdg = gait_shape((t0 + x * h) / period, period, amplitude, ratio)[1]
+                    e1 = eta_slope(kind, dp, vg + l1 * rdg)[0]
+                    e2 = eta_slope(kind, dp, vg - l2 * rdg)[0]
+                    quad -= gw[g] * dx * (mu1 * e1 + mu2 * e2)
+                    size += gw[g] * dx * (mu1 * abs(e1) + mu2 * abs(e2))
+                evaluations += gx.size
+                radau = 0.0
+                stiffness = 0.0
+                for i in range(s):
+                    radau += b[i] * (weight[k, i] / h) * force[k, i]
+                    size += b[i] * (weight[k, i] / h) * mag[k, i]
+                    stiffness = max(stiffness, abs(slope[k, i]))
+                # the two drag terms nearly cancel where the orbit is stiff: their rounding
+                # is no error either, nor that of the values, which the slope carries into it
+                qerr = (max(0.0, abs(quad - radau) - 16.0 * _EPS * size) * h / total
+                        / (1.0 + h * stiffness / total))
+                qerr = max(0.0, qerr - 16.0 * s * _EPS * biggest)
+                # an end-value error e costs the net about e times how long it lasts: the
+                # cycle map carries it for T / (1 - P'), but a stiff piece's relaxation
+                # (M / |F_v|) forgets it sooner
+                memory = (min(period / closure, total / stiffness) if stiffness > 0.0
+                          else period / closure)
+                excess = max(excess, qerr / (vtol * h / memory))
             diag[k, 1] = excess
             if excess <= 1.0 or h <= 64.0 * min_width:
                 m += 1
@@ -784,7 +798,7 @@ def workspace(s: int = STAGES):
 
 
 #: The collocation tableau of :data:`STAGES` points (compile-time constants of the kernels).
-_C, _A, _POINTS, _BARY, _TO_LEGENDRE, _GX, _GW = radau_tableau(STAGES)
+_C, _A, _POINTS, _BARY, _TO_LEGENDRE, _GX, _GW, _TO_GAUSS = radau_tableau(STAGES)
 #: Columns of the ``setup`` array of :func:`solve_orbits`.
 SETUP_COLUMNS = ("mu1", "mu2", "m1", "m2", "period", "amplitude", "ratio", "guess", "q_kink",
                  "kink_power")
@@ -818,10 +832,12 @@ def solve_orbits(kind, dp, setup, has_guess, rtol, shoot_reynolds, n_initial, ma
         if kind == POWER and dp[i, 0] < 1.0 and re < shoot_reynolds:
             out[i, 3] = STATUS_SKIPPED
             continue
+        q_kink = 0.0 if kind == CARREAU and re < CROSSING_REYNOLDS else row[8]
         v0, net, slope, status, _, its, _ = solve_orbit(
             kind, dp[i], row[0], row[1], row[2], row[3], row[4], row[5], row[6], re * row[4],
-            re < 1.0, row[7], has_guess, rtol, XFLOOR * row[5], row[8], row[9], _C, _A,
-            _POINTS, _BARY, _TO_LEGENDRE, _GX, _GW, n_initial, max_newton, max_passes, work,
+            re < 1.0, row[7], has_guess, rtol, XFLOOR * row[5], q_kink, row[9], _C, _A,
+            _POINTS, _BARY, _TO_LEGENDRE, _GX, _GW, _TO_GAUSS, n_initial, max_newton,
+            max_passes, work,
             mesh, ints, diag)
         out[i, 0], out[i, 1], out[i, 2] = v0, net, slope
         out[i, 3], out[i, 4] = status, its

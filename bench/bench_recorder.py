@@ -55,7 +55,10 @@ def main(argv=None) -> int:
                         help="max wait for the recorder to catch up after publishing, s")
     args = parser.parse_args(argv)
 
-    os.environ.setdefault("ROS_DOMAIN_ID", str(101 + os.getpid() % 100))
+    from swimmer_sim.ros_domain import allocate_domain_id
+
+    lease = allocate_domain_id()     # held until this process exits
+    os.environ["ROS_DOMAIN_ID"] = str(lease.domain_id)
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)
 

@@ -116,8 +116,11 @@ def main(argv=None) -> int:
     parser.add_argument("--subscribe", action="store_true",
                         help="also subscribe to odom, so the node delivers its state stream")
     args = parser.parse_args(argv)
-    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-    os.environ.setdefault("ROS_DOMAIN_ID", str(150 + os.getpid() % 80))
+    from swimmer_sim.ros_domain import allocate_domain_id
+
+    lease = allocate_domain_id()     # held until this process exits
+    os.environ["ROS_DOMAIN_ID"] = str(lease.domain_id)
+    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)
     print(f"synovial preset, drive {FREQUENCY} Hz, publish_rate {RATE:g} Hz, "
           f"real_time_factor 0, target {TARGET:g}x; {args.seconds:g} s per measurement"

@@ -1,8 +1,9 @@
 """Shared test set-up.
 
-ROS isolation: every test run gets its own ROS_DOMAIN_ID (from the process id) and
-LOCALHOST-only discovery, set before anything imports rclpy, so node subprocesses inherit it and
-concurrent runs on one machine do not see each other.
+ROS isolation: every test run leases its own ROS_DOMAIN_ID (:mod:`swimmer_sim.ros_domain`: a
+lock file per id in 1..101, held until the run ends) and discovers on LOCALHOST only, set before
+anything imports rclpy, so node subprocesses inherit it and concurrent runs on one machine never
+share a domain. An exported ROS_DOMAIN_ID is overridden: it may be the user's own robot's.
 
 Node subprocesses (the console scripts of the venv): :func:`start_node` starts one,
 :func:`wait_for_nodes` waits while they run, :meth:`NodeProcess.stop` stops one and returns its
@@ -20,7 +21,11 @@ from pathlib import Path
 
 import pytest
 
-os.environ["ROS_DOMAIN_ID"] = str(1 + os.getpid() % 100)
+from swimmer_sim.ros_domain import allocate_domain_id
+
+#: This run's ROS domain, held for the whole session (the kernel frees it when pytest exits).
+DOMAIN_LEASE = allocate_domain_id()
+os.environ["ROS_DOMAIN_ID"] = str(DOMAIN_LEASE.domain_id)
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 os.environ.setdefault("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")
 os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)
@@ -144,3 +149,8 @@ def warm_kernels():
     stepper.advance_to(3.5)
     stepper.request_frequency(2.0)
     stepper.advance_to(4.0)
+
+
+def pytest_report_header(config):
+    return (f"ROS_DOMAIN_ID={DOMAIN_LEASE.domain_id} (leased: {DOMAIN_LEASE.path}), "
+            f"ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST")

@@ -35,7 +35,8 @@ os.environ.setdefault("MPLBACKEND", "Agg")
 def wait_for(predicate, timeout, *, spin=None, interval=0.01, message="condition"):
     """Poll ``predicate`` until true or ``timeout`` s pass; ``spin(t)`` runs between polls.
 
-    Raises AssertionError naming ``message`` on timeout. ``spin`` is typically
+    Raises AssertionError naming ``message`` on timeout (a callable ``message`` is called
+    then, so that it can describe the state at the end). ``spin`` is typically
     ``lambda t: executor.spin_once(timeout_sec=t)`` so callbacks run while waiting.
     """
     deadline = time.monotonic() + timeout
@@ -44,7 +45,7 @@ def wait_for(predicate, timeout, *, spin=None, interval=0.01, message="condition
             return
         remaining = deadline - time.monotonic()
         if remaining <= 0:
-            raise AssertionError(f"timed out after {timeout} s waiting for {message}")
+            raise AssertionError(f"timed out after {timeout} s waiting for {_text(message)}")
         if spin is not None:
             spin(min(interval, remaining))
         else:
@@ -123,17 +124,124 @@ def start_node(ros_env):
 def wait_for_nodes(procs, predicate, timeout, *, spin=None, interval=0.01, message="condition"):
     """:func:`wait_for` ``predicate`` while the node processes ``procs`` run.
 
-    A node that exits fails the wait at once, with its exit status and output.
+    A node that exits fails the wait at once, with its exit status and output (a
+    :class:`NodeProcess`), or with its exit status (any other Popen).
     """
     def check():
         for proc in procs:
             if proc.poll() is not None:
-                code, output = proc.stop()
-                raise AssertionError(f"{proc.name} exited with status {code} while waiting for "
-                                     f"{message}:\n{output}")
+                if isinstance(proc, NodeProcess):
+                    code, output = proc.stop()
+                    raise AssertionError(f"{proc.name} exited with status {code} while waiting "
+                                         f"for {_text(message)}:\n{output}")
+                raise AssertionError(f"{proc.args!r} exited with status {proc.returncode} "
+                                     f"while waiting for {_text(message)}")
         return predicate()
 
     wait_for(check, timeout, spin=spin, interval=interval, message=message)
+
+
+class RecorderStatus:
+    """The latest ``recorder_status`` of one recorder, as received by ``node``.
+
+    The status is the recorder's own account of its subscriptions (see
+    :mod:`swimmer_sim.nodes.recorder`): waiting on it replaces waiting on log lines or sleeping
+    until "the recorder has probably subscribed".
+
+    Parameters
+    ----------
+    node : rclpy Node
+        Subscribes with it (reliable, transient local: the latest status arrives at once).
+    namespace : str
+        The recorder's namespace.
+    """
+
+    def __init__(self, node, namespace: str = "/"):
+        from diagnostic_msgs.msg import DiagnosticStatus
+        from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+        from swimmer_sim.nodes.recorder import STATUS_TOPIC
+
+        qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        self.topic = f"{namespace.rstrip('/')}/{STATUS_TOPIC}"
+        self.latest = None
+        self._subscription = node.create_subscription(DiagnosticStatus, self.topic,
+                                                      self._on_status, qos)
+
+    def _on_status(self, msg):
+        self.latest = msg
+
+    @property
+    def values(self) -> dict[str, str]:
+        """The latest status's key/values ({} before the first)."""
+        return {} if self.latest is None else {kv.key: kv.value for kv in self.latest.values}
+
+    def count(self, topic: str, field: str) -> int:
+        return int(self.values.get(f"{topic}.{field}") or 0)
+
+    def matched(self, publishers: dict[str, int]) -> bool:
+        """Whether each topic's subscription is matched with at least that many publishers."""
+        return all(self.count(t, "matched_publishers") >= n for t, n in publishers.items())
+
+    def recorded(self, messages: dict[str, int]) -> bool:
+        """Whether the recorder has recorded at least that many messages of each topic."""
+        return all(self.count(t, "messages") >= n for t, n in messages.items())
+
+    def describe(self, topics) -> str:
+        """What the latest status says about ``topics`` (for timeout messages)."""
+        if self.latest is None:
+            return f"no {self.topic} received"
+        fields = ("publishers", "matched_publishers", "messages")
+        return f"{self.latest.message}: " + "; ".join(
+            f"{t} " + ", ".join(f"{f} {self.count(t, f)}" for f in fields) for t in topics)
+
+
+@pytest.fixture
+def recorder_status(rclpy_context):
+    """``recorder_status(namespace="/")``: a :class:`RecorderStatus` with its own node and
+    ``wait(predicate, timeout, procs=(), message=...)``, ``wait_matched(publishers, timeout,
+    procs=())`` and ``wait_recorded(messages, timeout, procs=())`` (bounded; a node of
+    ``procs`` that exits fails the wait at once)."""
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+
+    made = []
+
+    def make(namespace="/"):
+        node = rclpy.create_node(f"recorder_status_probe_{len(made)}", context=rclpy_context)
+        executor = SingleThreadedExecutor(context=rclpy_context)
+        executor.add_node(node)
+        status = RecorderStatus(node, namespace)
+        spin = lambda t: executor.spin_once(timeout_sec=t)  # noqa: E731
+
+        def wait(predicate, timeout, procs=(), message="a recorder status"):
+            wait_for_nodes(procs, predicate, timeout, spin=spin,
+                           message=lambda: f"{_text(message)} (last status: "
+                                           f"{status.values or None})")
+
+        def wait_matched(publishers, timeout, procs=()):
+            wait_for_nodes(procs, lambda: status.matched(publishers), timeout, spin=spin,
+                           message=lambda: f"the recorder to match {publishers} "
+                                           f"({status.describe(publishers)})")
+
+        def wait_recorded(messages, timeout, procs=()):
+            wait_for_nodes(procs, lambda: status.recorded(messages), timeout, spin=spin,
+                           message=lambda: f"the recorder to record {messages} "
+                                           f"({status.describe(messages)})")
+
+        status.wait, status.wait_matched, status.wait_recorded = wait, wait_matched, wait_recorded
+        made.append((node, executor))
+        return status
+
+    yield make
+    for node, executor in made:
+        executor.shutdown(timeout_sec=1.0)
+        node.destroy_node()
+
+
+def _text(message) -> str:
+    return message() if callable(message) else message
 
 
 @pytest.fixture(scope="session")

@@ -94,12 +94,19 @@ def reliable(depth=100):
     return QoSProfile(depth=depth, reliability=ReliabilityPolicy.RELIABLE)
 
 
-def wait_matched(publishers, proc, timeout=30.0):
+def wait_matched(publishers, proc, status, timeout=30.0):
+    """Until the recorder's subscriptions and ``publishers`` are matched, counted on both ends:
+    each DDS writer here has a matched subscription, and the recorder's status counts the
+    writers of each topic as matched publishers (the graph shows both sides before either)."""
     def matched():
         assert proc.poll() is None, f"recorder exited:\n{log_text(proc)}"
         return all(p.get_subscription_count() > 0 for p in publishers)
 
     wait_for(matched, timeout, message="the recorder to subscribe")
+    per_topic: dict[str, int] = {}
+    for publisher in publishers:
+        per_topic[publisher.topic_name] = per_topic.get(publisher.topic_name, 0) + 1
+    status.wait_matched(per_topic, timeout, procs=[proc])
 
 
 def make_messages(i):
@@ -140,7 +147,7 @@ TOPIC_TYPES = {
 }
 
 
-def publish_run(node, proc, n=15, *, sim_time=False):
+def publish_run(node, proc, status, n=15, *, sim_time=False):
     """Publish n messages on every swimmer topic (+ /clock); steer_status appears late.
 
     Returns {full topic name: [published messages]}.
@@ -156,7 +163,7 @@ def publish_run(node, proc, n=15, *, sim_time=False):
     pubs = {name: node.create_publisher(cls, f"{NS}/{name}", reliable())
             for name, cls in classes.items()}
     clock_pub = node.create_publisher(Clock, "/clock", reliable())
-    wait_matched([*pubs.values(), clock_pub], proc)
+    wait_matched([*pubs.values(), clock_pub], proc, status)
     published = {f"{NS}/{name}": [] for name in pubs}
     published["/clock"] = []
     clock = Clock()
@@ -171,7 +178,7 @@ def publish_run(node, proc, n=15, *, sim_time=False):
             published[f"{NS}/{name}"].append(msg)
     # a topic that appears after recording started is picked up
     steer = node.create_publisher(String, f"{NS}/steer_status", reliable())
-    wait_matched([steer], proc)
+    wait_matched([steer], proc, status)
     published[f"{NS}/steer_status"] = []
     for i in range(5):
         msg = String(data=f"steering {i}")
@@ -246,11 +253,11 @@ def check_bag(bag_dir: Path, published, hashes):
 
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
-def test_recorder_bag_equals_published(tmp_path, ros_env, ros_node, sig):
+def test_recorder_bag_equals_published(tmp_path, ros_env, ros_node, recorder_status, sig):
     sim_time = sig == signal.SIGTERM  # also covers use_sim_time for the log times
     proc = start_recorder(tmp_path, ros_env, f"use_sim_time:={str(sim_time).lower()}")
     try:
-        published, hashes = publish_run(ros_node, proc, sim_time=sim_time)
+        published, hashes = publish_run(ros_node, proc, recorder_status(NS), sim_time=sim_time)
     finally:
         code = stop_recorder(proc, sig)
     assert code == 0, log_text(proc)
@@ -262,12 +269,12 @@ def test_recorder_bag_equals_published(tmp_path, ros_env, ros_node, sig):
         assert min(times) > 1_000_000_000_000_000_000  # wall clock, ns since the epoch
 
 
-def test_recorder_sigkill_keeps_flushed_chunks(tmp_path, ros_env, ros_node):
+def test_recorder_sigkill_keeps_flushed_chunks(tmp_path, ros_env, ros_node, recorder_status):
     from rosbags.highlevel import AnyReader
 
     proc = start_recorder(tmp_path, ros_env, "custom_data:=['swimmer.fluid=power']")
     try:
-        published, _ = publish_run(ros_node, proc, n=10)
+        published, _ = publish_run(ros_node, proc, recorder_status(NS), n=10)
         # more data after everything above was flushed; the kill may cut into it
         late = ros_node.create_publisher(type(published[f"{NS}/goal"][0]), f"{NS}/goal",
                                          reliable())
@@ -334,7 +341,7 @@ def test_recorder_copies_sim_node_parameters(tmp_path, ros_env, rclpy_context):
                                                                    m1=0.01)
 
 
-def test_recorder_counts_under_1khz_load(tmp_path, ros_env, ros_node):
+def test_recorder_counts_under_1khz_load(tmp_path, ros_env, ros_node, recorder_status):
     """5 s at 1000 msg/s aggregate over the swimmer's topics: every message is recorded."""
     from nav_msgs.msg import Odometry
     from rosgraph_msgs.msg import Clock
@@ -349,7 +356,7 @@ def test_recorder_counts_under_1khz_load(tmp_path, ros_env, ros_node):
         # depth 100: the keep-last history sim_node gives its state publishers
         pubs = {t: ros_node.create_publisher(cls, t, reliable(depth=100))
                 for t, (cls, _) in shares.items()}
-        wait_matched(pubs.values(), proc)
+        wait_matched(list(pubs.values()), proc, recorder_status(NS))
         msgs = {t: cls() for t, (cls, _) in shares.items()}
         published = dict.fromkeys(shares, 0)
         start = time.monotonic()
@@ -372,23 +379,28 @@ def test_recorder_counts_under_1khz_load(tmp_path, ros_env, ros_node):
         assert {t: bag.topics[t].message_count for t in published} == published
 
 
-def test_recorder_adapts_to_a_best_effort_publisher(tmp_path, ros_env, ros_node):
+def test_recorder_adapts_to_a_best_effort_publisher(tmp_path, ros_env, ros_node,
+                                                    recorder_status):
     """Subscribed reliable while only a subscriber existed, then re-subscribed best effort."""
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from std_msgs.msg import Float64
 
     proc = start_recorder(tmp_path, ros_env, "topics:=['goal']")
+    status = recorder_status(NS)
     topic = f"{NS}/goal"
     ros_node.create_subscription(Float64, topic, lambda _: None, 10)  # the topic exists
-    wait_for(lambda: f"subscribed to {topic}" in log_text(proc), 30, interval=0.05,
-             message="the recorder to subscribe to a topic without publishers")
+    status.wait(lambda: status.values.get(f"{topic}.reliability") == "reliable", 30, [proc],
+                "the recorder to subscribe (reliable) to a topic without publishers")
     pub = ros_node.create_publisher(
         Float64, topic, QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT))
+    status.wait(lambda: (status.values.get(f"{topic}.reliability") == "best_effort"
+                         and status.matched({topic: 1})), 30, [proc],
+                "the recorder to re-subscribe best effort, matched with the publisher")
     sent = []
 
     def recorded_some():
         msg = Float64(data=float(len(sent)))
-        pub.publish(msg)  # best effort: the first ones may be lost while matching
+        pub.publish(msg)  # best effort: delivery is not guaranteed even when matched
         sent.append(msg)
         return recorded_counts(proc.bag).get(topic, 0) >= 5
 
@@ -406,3 +418,103 @@ def test_recorder_adapts_to_a_best_effort_publisher(tmp_path, ros_env, ros_node)
         values = [m.message.data for m in bag.messages(topic)]
     assert len(values) >= 5 and values == sorted(values)
     assert set(values) <= {m.data for m in sent}
+
+
+def test_recorder_status_reports_subscriptions_matches_and_counts(tmp_path, ros_env, ros_node,
+                                                                   recorder_status):
+    """``recorder_status``: the first one (transient local) before any publisher; subscribed,
+    typed and matched once a publisher appears; messages counted (at ``status_period``); a
+    second publisher matched too, and a destroyed one no longer."""
+    from diagnostic_msgs.msg import DiagnosticStatus
+    from nav_msgs.msg import Odometry
+
+    proc = start_recorder(tmp_path, ros_env, "topics:=['odom', 'goal']", "status_period:=0.2")
+    status = recorder_status(NS)
+    odom, goal = f"{NS}/odom", f"{NS}/goal"
+    try:
+        status.wait(lambda: status.latest is not None, 30, [proc], "the first status")
+        first = status.latest
+        assert first.name == f"{NS}/recorder"
+        assert (first.level, first.message) == (DiagnosticStatus.OK, "recording")
+        values = status.values
+        assert values["bag"] == str(proc.bag.resolve()) and values["messages"] == "0"
+        for topic in (odom, goal):
+            assert [values[f"{topic}.{field}"] for field in
+                    ("type", "reliability", "publishers", "matched_publishers", "messages")] == [
+                "", "", "0", "0", "0"]
+
+        publishers = [ros_node.create_publisher(Odometry, odom, reliable())]
+        wait_matched(publishers, proc, status)
+        values = status.values
+        assert values[f"{odom}.type"] == "nav_msgs/msg/Odometry"
+        assert values[f"{odom}.reliability"] == "reliable"
+        assert values[f"{odom}.publishers"] == "1" and values[f"{goal}.type"] == ""
+        for _ in range(7):
+            publishers[0].publish(Odometry())
+        status.wait_recorded({odom: 7}, 30, [proc])
+        assert status.values["messages"] == "7" and status.latest.message == "recording"
+
+        publishers.append(ros_node.create_publisher(Odometry, odom, reliable()))
+        wait_matched(publishers, proc, status)
+        assert status.count(odom, "matched_publishers") == 2
+        ros_node.destroy_publisher(publishers.pop())
+        status.wait(lambda: (status.count(odom, "matched_publishers") == 1
+                             and status.count(odom, "publishers") == 1), 30, [proc],
+                    "the recorder to drop the destroyed publisher")
+        assert status.latest.level == DiagnosticStatus.OK
+    finally:
+        code = stop_recorder(proc, signal.SIGINT)
+    assert code == 0, log_text(proc)
+
+
+def test_recorder_status_levels(tmp_path, rclpy_context, monkeypatch):
+    """WARN (``matching``) between subscribing and the matched event, OK once matched, ERROR
+    (``error``, with the reason) for a topic whose type cannot be loaded."""
+    import rclpy
+    from diagnostic_msgs.msg import DiagnosticStatus
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.parameter import Parameter
+    from std_msgs.msg import Float64
+
+    from swimmer_sim.nodes import recorder as recorder_module
+
+    recorder = recorder_module.Recorder(context=rclpy_context, parameter_overrides=[
+        Parameter("output", value=str(tmp_path / "bag")),
+        Parameter("topics", value=["/level_a", "/level_b"])])
+    other = rclpy.create_node("level_publisher", context=rclpy_context)
+    executor = SingleThreadedExecutor(context=rclpy_context)
+    executor.add_node(recorder)
+    try:
+        assert recorder.status().level == DiagnosticStatus.OK
+        other.create_publisher(Float64, "/level_a", reliable())
+        wait_for(lambda: recorder.count_publishers("/level_a") == 1, 10.0,
+                 message="the publisher in the graph")
+        recorder.discover()                   # subscribes; the matched event is not taken yet
+        status = recorder.status()
+        assert (status.level, status.message) == (DiagnosticStatus.WARN, "matching")
+        wait_for(lambda: recorder.status().level == DiagnosticStatus.OK, 10.0,
+                 spin=lambda t: executor.spin_once(timeout_sec=t), message="the match")
+
+        real = recorder_module.message_class
+
+        def missing(type_name):
+            if type_name == "std_msgs/msg/String":
+                raise ImportError("no module named std_msgs (pretend)")
+            return real(type_name)
+
+        monkeypatch.setattr(recorder_module, "message_class", missing)
+        from std_msgs.msg import String
+
+        other.create_publisher(String, "/level_b", reliable())
+        wait_for(lambda: recorder.count_publishers("/level_b") == 1, 10.0,
+                 message="the second publisher in the graph")
+        recorder.discover()
+        status = recorder.status()
+        values = {kv.key: kv.value for kv in status.values}
+        assert (status.level, status.message) == (DiagnosticStatus.ERROR, "error")
+        assert "pretend" in values["/level_b.error"] and values["/level_b.type"] == ""
+    finally:
+        executor.shutdown(timeout_sec=1.0)
+        recorder.close_bag()
+        recorder.destroy_node()
+        other.destroy_node()

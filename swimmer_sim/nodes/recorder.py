@@ -18,6 +18,8 @@ Parameters (all read once at start):
   ``custom_data`` as ``<node name>.<parameter>``; ``swimmer-sim analyze`` takes the swimmer's
   parameters from ``sim_node.*`` (or ``swimmer.*`` custom_data keys) so its predictions are for
   the simulated swimmer.
+- ``status_period`` (s, default 1.0): how often ``recorder_status`` is published besides on
+  every change (see below).
 - ``use_sim_time``: the log time of each message is the node clock at reception, so with
   ``use_sim_time:=true`` bags are stamped in simulation time (0 until the first ``/clock``).
 
@@ -27,6 +29,26 @@ Subscriptions are ``raw=True`` and the CDR bytes are written unchanged. QoS: kee
 reliable unless a publisher offers only best effort (then best effort, as rosbag2 adapts),
 transient-local if every publisher offers it. The offered QoS profiles and the type hash of the
 publishers go into the bag when the first message of a topic arrives.
+
+Status: ``recorder_status`` (relative name; diagnostic_msgs/DiagnosticStatus, reliable,
+transient-local, depth 1, so a late subscriber gets the latest at once) tells other nodes what
+is being recorded, without reading logs. The graph lists a publisher before the DDS reader of a
+subscription is matched with its writer, and what the writer sends in between is lost for the
+bag; a scenario waits for ``matched_publishers`` instead. It is published at start, whenever a
+topic's subscription, its publishers in the graph or its matched publishers change (the
+subscription's ``matched`` event), and every ``status_period`` (then with current counts).
+
+- ``name``: the node's fully qualified name; ``hardware_id``: empty.
+- ``level`` / ``message``: OK / ``recording`` when every wanted topic that has publishers in the
+  graph is subscribed and matched with at least as many of them; WARN / ``matching`` while one
+  is not; ERROR / ``error`` when a topic cannot be recorded (its type is not installed).
+- ``values`` (KeyValue, numbers as decimal text): ``bag`` (the bag directory), ``messages``
+  (recorded in all), and per wanted topic (absolute name) ``<topic>.type`` (empty until
+  subscribed), ``<topic>.reliability`` (``reliable``, ``best_effort``, empty),
+  ``<topic>.publishers`` (in the graph), ``<topic>.matched_publishers`` (DDS writers matched
+  with the recorder's reader) and ``<topic>.messages`` (recorded so far), and ``<topic>.error``
+  when it cannot be recorded. Topic names contain no ``.``, so a key splits at its last one.
+  Readers must ignore keys they do not know: recording progress will add some.
 
 Ctrl-C (SIGINT) and SIGTERM finish the bag (summary, statistics, metadata.yaml). After SIGKILL
 the chunks flushed so far are readable with :mod:`swimmer_sim.recording.reader`, and
@@ -43,10 +65,12 @@ import time
 from dataclasses import dataclass
 
 import rclpy
+from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import ParameterDescriptor
 from rcl_interfaces.srv import GetParameters, ListParameters
 from rclpy._rclpy_pybind11 import RCLError
 from rclpy.clock import Clock, ClockType
+from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.exceptions import ParameterUninitializedException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
@@ -57,10 +81,13 @@ from rclpy.signals import SignalHandlerOptions
 from ..recording.metadata import QosProfile
 from ..recording.writer import DEFAULT_CHUNK_SIZE, BagWriter, default_bag_path
 
-__all__ = ["Recorder", "DEFAULT_TOPICS", "main"]
+__all__ = ["Recorder", "DEFAULT_TOPICS", "STATUS_TOPIC", "main"]
 
 DEFAULT_TOPICS = ["drive_frequency", "odom", "joint_states", "cycle", "goal", "steer_status",
                   "/clock"]
+
+#: The recorder's status topic (relative: in the recorder's namespace).
+STATUS_TOPIC = "recorder_status"
 
 
 def _duration_pair(duration) -> tuple[int, int]:
@@ -93,6 +120,17 @@ def _parameter_text(value) -> str:
     if isinstance(value, bytes):
         return value.hex()
     return "" if value is None else str(value)
+
+
+@dataclass
+class _TopicState:
+    """What ``recorder_status`` says about one wanted topic."""
+
+    type_name: str = ""
+    reliability: str = ""
+    publishers: int = 0            # in the ROS graph
+    matched_publishers: int = 0    # DDS writers matched with our reader (its matched event)
+    error: str = ""
 
 
 @dataclass
@@ -142,6 +180,10 @@ class Recorder(Node):
             "parameter_nodes", ["sim_node"],
             ParameterDescriptor(description="nodes whose parameters go into custom_data as "
                                             "<node>.<parameter>"))
+        self.declare_parameter(
+            "status_period", 1.0,
+            ParameterDescriptor(description="publish recorder_status at least this often, s "
+                                            "(> 0), besides on every change"))
 
         topics = list(self.get_parameter("topics").value or [])
         if not topics:
@@ -151,12 +193,15 @@ class Recorder(Node):
         chunk_size = int(self.get_parameter("chunk_size").value)
         flush_period = float(self.get_parameter("flush_period").value)
         discovery_period = float(self.get_parameter("discovery_period").value)
+        status_period = float(self.get_parameter("status_period").value)
         if chunk_size <= 0:
             raise ValueError(f"parameter chunk_size: must be > 0, got {chunk_size}")
         if not flush_period > 0:
             raise ValueError(f"parameter flush_period: must be > 0, got {flush_period}")
         if not discovery_period > 0:
             raise ValueError(f"parameter discovery_period: must be > 0, got {discovery_period}")
+        if not status_period > 0:
+            raise ValueError(f"parameter status_period: must be > 0, got {status_period}")
         custom = {}
         try:
             items = self.get_parameter("custom_data").value or []
@@ -171,18 +216,28 @@ class Recorder(Node):
         self.writer = BagWriter(output, chunk_size=chunk_size,
                                 compression=self.get_parameter("compression").value,
                                 custom_data=custom).open()
-        self._recorded: dict[str, tuple[object, ReliabilityPolicy, str]] = {}
+        # topic: (subscription, reliability, type name, generation of the subscription)
+        self._recorded: dict[str, tuple[object, ReliabilityPolicy, str, object]] = {}
         self._parameter_nodes = {self._node_fqn(n): _ParameterSnapshot(n.rsplit("/", 1)[-1])
                                  for n in (self.get_parameter("parameter_nodes").value or [])
                                  if n.strip("/")}
         self._dropped: dict[str, int] = {}
+        self._state = {topic: _TopicState() for topic in self.topics}
+        self._status_key = None
+        self._status_pub = self.create_publisher(
+            DiagnosticStatus, STATUS_TOPIC,
+            QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST,
+                       reliability=ReliabilityPolicy.RELIABLE,
+                       durability=DurabilityPolicy.TRANSIENT_LOCAL))
         self.get_logger().info(
             f"recording {', '.join(self.topics)} to {self.writer.path.resolve()}")
         # Steady-clock timers: with use_sim_time the node clock stands still without /clock.
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._discovery = self.create_timer(discovery_period, self.discover, clock=steady)
         self._flusher = self.create_timer(flush_period, self.writer.flush, clock=steady)
+        self._status_timer = self.create_timer(status_period, self.publish_status, clock=steady)
         self.discover()
+        self.publish_status()
 
     # -- discovery ------------------------------------------------------------------------------
 
@@ -200,6 +255,7 @@ class Recorder(Node):
         graph = dict(self.get_topic_names_and_types())
         for topic in self.topics:
             types = graph.get(topic)
+            self._state[topic].publishers = self.count_publishers(topic) if types else 0
             if not types:
                 continue
             current = self._recorded.get(topic)
@@ -217,7 +273,9 @@ class Recorder(Node):
                         "effort (messages of reliable publishers may be dropped)")
                     self.destroy_subscription(current[0])
                     del self._recorded[topic]
+                    self._state[topic].matched_publishers = 0
                     self._subscribe(topic, current[2])
+        self._status_changed()
 
     def _subscribe(self, topic: str, type_name: str) -> None:
         try:
@@ -226,6 +284,7 @@ class Recorder(Node):
             if topic not in self._dropped:
                 self.get_logger().error(f"cannot record {topic}: type {type_name}: {exc}")
                 self._dropped[topic] = 0
+                self._state[topic].error = f"type {type_name}: {exc}"
             return
         publishers = self.get_publishers_info_by_topic(topic)
         offered = [p.qos_profile for p in publishers]
@@ -242,8 +301,21 @@ class Recorder(Node):
         def callback(data, info, topic=topic, type_name=type_name):
             self._record(topic, type_name, data, info)
 
-        subscription = self.create_subscription(cls, topic, callback, qos, raw=True)
-        self._recorded[topic] = (subscription, qos.reliability, type_name)
+        generation = object()     # a matched event of a replaced subscription is stale
+
+        def on_matched(status, topic=topic, generation=generation):
+            if self._recorded.get(topic, (None, None, None, None))[3] is generation:
+                self._state[topic].matched_publishers = int(status.current_count)
+                self._status_changed()
+
+        subscription = self.create_subscription(
+            cls, topic, callback, qos, raw=True,
+            event_callbacks=SubscriptionEventCallbacks(matched=on_matched))
+        self._recorded[topic] = (subscription, qos.reliability, type_name, generation)
+        state = self._state[topic]
+        state.type_name = type_name
+        state.reliability = ("reliable" if qos.reliability == ReliabilityPolicy.RELIABLE
+                             else "best_effort")
         self.get_logger().info(f"subscribed to {topic} [{type_name}]")
 
     # -- parameters of other nodes --------------------------------------------------------------
@@ -312,11 +384,60 @@ class Recorder(Node):
         sequence = info.get("publication_sequence_number") if isinstance(info, dict) else None
         self.writer.write(topic, data, now, source, sequence)
 
+    # -- status ---------------------------------------------------------------------------------
+
+    def status(self) -> DiagnosticStatus:
+        """The current ``recorder_status`` message (see the module notes)."""
+        msg = DiagnosticStatus()
+        msg.name = self.get_fully_qualified_name()
+        values = [("bag", str(self.writer.path.resolve())),
+                  ("messages", str(self.writer.message_count))]
+        waiting = failed = False
+        for topic in self.topics:
+            state = self._state[topic]
+            info = self.writer.topics.get(topic)
+            values += [(f"{topic}.type", state.type_name),
+                       (f"{topic}.reliability", state.reliability),
+                       (f"{topic}.publishers", str(state.publishers)),
+                       (f"{topic}.matched_publishers", str(state.matched_publishers)),
+                       (f"{topic}.messages", str(info.message_count if info else 0))]
+            if state.error:
+                values.append((f"{topic}.error", state.error))
+                failed = True
+            elif state.publishers and (not state.type_name
+                                       or state.matched_publishers < state.publishers):
+                waiting = True
+        if failed:
+            msg.level, msg.message = DiagnosticStatus.ERROR, "error"
+        elif waiting:
+            msg.level, msg.message = DiagnosticStatus.WARN, "matching"
+        else:
+            msg.level, msg.message = DiagnosticStatus.OK, "recording"
+        msg.values = [KeyValue(key=key, value=value) for key, value in values]
+        return msg
+
+    def publish_status(self) -> None:
+        """Publish :meth:`status` (while the bag is open)."""
+        if self.writer.closed:
+            return
+        self._status_pub.publish(self.status())
+        self._status_key = self._matching_key()
+
+    def _matching_key(self):
+        return tuple((topic, s.type_name, s.reliability, s.publishers, s.matched_publishers,
+                      s.error) for topic, s in self._state.items())
+
+    def _status_changed(self) -> None:
+        """Publish the status if what it says about subscriptions and matches changed; the
+        message counts alone wait for the timer (they change with every message)."""
+        if self._status_key != self._matching_key():
+            self.publish_status()
+
     def close_bag(self):
         """Finish the bag; safe to call more than once."""
         if self.writer.closed:
             return None
-        for topic, (_, _, type_name) in list(self._recorded.items()):
+        for topic, (_, _, type_name, _) in list(self._recorded.items()):
             if topic not in self.writer.topics:
                 try:
                     self._declare(topic, type_name)

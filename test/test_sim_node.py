@@ -76,26 +76,39 @@ class Harness:
         self.executor.add_node(self.sim.node)
         self.executor.add_node(self.node)
         self.spin = lambda t: self.executor.spin_once(timeout_sec=t)
-        wait_for(lambda: (self.command_pub.get_subscription_count() > 0
-                          and self.sim._odom_pub.get_subscription_count() > 0
-                          and self.sim._cycle_pub.get_subscription_count() > 0),
-                 10.0, spin=self.spin, message="discovery between the sim and listener nodes")
+        # both ends of every topic: the writers' matched subscriptions, the readers' matched
+        # publishers (get_*_count are DDS match counts, not the graph)
+        writers = [self.command_pub, self.sim._odom_pub, self.sim._joint_pub,
+                   self.sim._cycle_pub, *([self.sim._clock_pub] if self.sim._clock_pub else [])]
+        wait_for(lambda: (all(w.get_subscription_count() > 0 for w in writers)
+                          and all(r.get_publisher_count() > 0 for r in self.node.subscriptions
+                                  if r.topic_name != "/clock" or self.sim._clock_pub)),
+                 10.0, spin=self.spin, message="matching between the sim and listener nodes")
+
+    def handled(self) -> int:
+        """Commands the sim node has taken (accepted, refused or repeated)."""
+        sim = self.sim
+        return sim.commands_accepted + sim.commands_refused + sim.commands_repeated
 
     def command(self, value):
         from std_msgs.msg import Float64
 
-        handled = self.sim.commands_accepted + self.sim.commands_refused
+        handled = self.handled()
         self.command_pub.publish(Float64(data=float(value)))
-        wait_for(lambda: self.sim.commands_accepted + self.sim.commands_refused > handled, 10.0,
+        wait_for(lambda: self.handled() > handled, 10.0,
                  spin=self.spin, message=f"the node to handle command {value!r}")
 
     def advance(self, samples):
-        """Publish ``samples`` state samples and wait until the listener has them all."""
-        before = len(self.odom)
+        """Publish ``samples`` state samples and wait until the listener has every state
+        sample and cycle summary published so far (the node counts what it publishes)."""
         self.sim.advance_samples(samples)
-        wait_for(lambda: len(self.odom) >= before + samples, 10.0, spin=self.spin,
-                 message=f"{samples} odom messages")
-        self.spin_for(0.05)
+        sim = self.sim
+        wait_for(lambda: (len(self.odom) == len(self.joints) == sim.samples_published
+                          and len(self.cycles) == sim.cycles_published),
+                 10.0, spin=self.spin,
+                 message=lambda: f"{sim.samples_published} states and {sim.cycles_published} "
+                                 f"cycles (have {len(self.odom)} odom, {len(self.joints)} "
+                                 f"joint_states, {len(self.cycles)} cycles)")
 
     def spin_for(self, seconds):
         deadline = time.monotonic() + seconds
@@ -227,6 +240,26 @@ def test_bad_commands_are_refused_and_change_nothing(harness):
     assert h.sim.stepper.requested_frequency == 10.0
 
 
+def test_repeated_command_changes_nothing(harness):
+    """The command in force, sent again (steer_node does so for late subscribers), is a no-op:
+    counted as repeated, no effect on the cycle in progress or on a pending switch."""
+    h = harness(dict(BASE, drive_frequency=0.5))
+    h.advance(11)                      # mid-cycle
+    h.command(0.5)
+    assert (h.sim.commands_accepted, h.sim.commands_repeated) == (0, 1)
+    h.command(2.0)
+    h.command(2.0)
+    assert (h.sim.commands_accepted, h.sim.commands_repeated) == (1, 2)
+    assert h.sim.stepper.frequency == 0.5 and h.sim.stepper.requested_frequency == 2.0
+    h.advance(35)                      # to t = 4.5 s
+    assert [stamp(c.header.stamp) for c in h.cycles] == pytest.approx([0.0, 2.0, 2.5, 3.0,
+                                                                        3.5, 4.0])
+    h.command(0.0)
+    h.advance(10)                      # the 2 Hz cycle from 4.0 s ends at 4.5 s, then a hold
+    h.command(0.0)
+    assert h.sim.stepper.holding and h.sim.commands_repeated == 3
+
+
 def test_zero_frequency_finishes_cycle_and_holds(harness):
     h = harness(dict(BASE, drive_frequency=0.5))
     h.advance(11)
@@ -326,7 +359,7 @@ def test_pause_and_resume(harness):
     response = h.call(SetBool, "pause", SetBool.Request(data=True))
     assert response.success and h.sim.paused
     frozen = h.sim.sim_time_ns
-    h.spin_for(0.3)
+    h.spin_for(0.3)            # the check: 0.3 s in which a running node would advance 1.5 s
     assert h.sim.sim_time_ns == frozen
     response = h.call(SetBool, "pause", SetBool.Request(data=False))
     assert response.success and not h.sim.paused
@@ -347,13 +380,16 @@ def test_runtime_real_time_factor_and_clock_switch(harness):
     assert h.sim._timer.timer_period_ns > 0
     start = h.sim.sim_time_ns
     wait_for(lambda: h.sim.sim_time_ns > start, 10.0, spin=h.spin, message="paced samples")
-    h.spin_for(0.5)
-    assert h.sim.sim_time_ns - start < NS(3.0)              # about 1 s of simulation
+    start, wall = h.sim.sim_time_ns, time.monotonic()
+    h.spin_for(0.5)            # the check: the pace over half a second of wall time
+    elapsed = time.monotonic() - wall
+    assert h.sim.sim_time_ns - start <= NS(2.0 * elapsed + 0.2)   # rtf 2, not flat out
     (result,) = h.sim.node.set_parameters([Parameter("publish_clock", value=False)])
     assert result.successful and h.sim._clock_pub is None
     off = h.sim.sim_time_ns / 1e9
-    h.spin_for(0.3)                      # messages in flight may still arrive, none later
-    assert h.sim.sim_time_ns / 1e9 > off + 0.2
+    # samples go on without /clock; a /clock sent before the switch may still arrive
+    wait_for(lambda: h.sim.sim_time_ns / 1e9 > off + 0.2, 10.0, spin=h.spin,
+             message="0.2 s of simulation without /clock")
     assert max(s for _, s in h.clock) <= off + 1e-9
     (result,) = h.sim.node.set_parameters([Parameter("publish_clock", value=True)])
     wait_for(lambda: h.clock[-1][1] > off + 0.2, 10.0, spin=h.spin, message="/clock again")
@@ -469,14 +505,17 @@ def test_console_script_runs_commands_and_refuses_bad_ones(rclpy_context, start_
     spin = lambda t: executor.spin_once(timeout_sec=t)  # noqa: E731
     try:
         cycles = []
-        node.create_subscription(Vector3Stamped, "cycle", cycles.append, 100)
+        sub = node.create_subscription(Vector3Stamped, "cycle", cycles.append, 100)
         pub = node.create_publisher(Float64, "drive_frequency", 10)
-        wait_for_nodes([proc], lambda: pub.get_subscription_count() > 0, START_TIMEOUT,
-                       spin=spin, message="sim_node to subscribe drive_frequency")
+        wait_for_nodes([proc], lambda: (pub.get_subscription_count() > 0
+                                        and sub.get_publisher_count() > 0),
+                       START_TIMEOUT, spin=spin,
+                       message="sim_node matched on drive_frequency and cycle")
         for bad in (math.nan, -2.0, 1e9):
             pub.publish(Float64(data=bad))
         period = 2.0
-        pub.publish(Float64(data=1.0 / period))
+        for _ in range(3):            # a command repeated (as steer_node does) is a no-op
+            pub.publish(Float64(data=1.0 / period))
         wait_for(lambda: len(cycles) >= 4, 60.0, spin=spin, message="4 cycles from sim_node")
         net = orbit_net(period)
         assert cycles[3].vector.y == pytest.approx(period)
@@ -489,6 +528,7 @@ def test_console_script_runs_commands_and_refuses_bad_ones(rclpy_context, start_
     assert "refused drive frequency nan" in output
     assert "refused drive frequency -2.0" in output and "refused drive frequency 1000000000.0" \
         in output
+    assert output.count("drive frequency 0.5 Hz from drive_frequency topic") == 1, output
 
 
 def test_clock_advances_at_real_time_factor(rclpy_context, start_node):
@@ -574,7 +614,7 @@ def test_console_script_signals_stop_it_with_status_0(rclpy_context, start_node,
             future = client.call_async(SetBool.Request(data=True))
             wait_for(future.done, 10.0, spin=spin, message="the pause service")
             assert future.result().success
-            time.sleep(0.5)
+            time.sleep(0.5)    # the scenario: the signal finds the paused node idle in its wait
     finally:
         executor.shutdown(timeout_sec=1.0)
         node.destroy_node()

@@ -173,9 +173,12 @@ def _nodes(start_node, sim_args, steer_args):
 
 
 def _wait_ready(probe, procs):
+    # matched on both ends: the probe's goal writer with steer_node's reader, and each of the
+    # probe's readers with its publisher (get_*_count are DDS match counts, not the graph)
     def ready():
         return (probe.status and probe.odom
-                and probe.goal_pub.get_subscription_count() > 0)
+                and probe.goal_pub.get_subscription_count() > 0
+                and all(sub.get_publisher_count() > 0 for sub in probe.node.subscriptions))
     wait_for_nodes(procs, ready, START_TIMEOUT, spin=probe.spin,
                    message="sim_node and steer_node")
 
@@ -344,7 +347,7 @@ def test_sigterm_stops_it_with_status_0(rclpy_context, start_node):
         # goal subscription, made once the direction map is built
         wait_for_nodes([steer], lambda: probe.goal_pub.get_subscription_count() > 0,
                        START_TIMEOUT, spin=probe.spin, message="steer_node to subscribe goal")
-        time.sleep(0.5)
+        time.sleep(0.5)    # the scenario: the signal finds it idle in its spin loop's wait
     finally:
         probe.close()
         started = time.monotonic()
@@ -402,3 +405,52 @@ def test_parameters_config_file_and_refusals(rclpy_context, tmp_path):
     with pytest.raises(ParameterError) as info:
         SteerNode(context=rclpy_context, cli_args=["--ros-args", "--params-file", str(bad)])
     assert info.value.name == "tolerance"
+
+
+def test_command_in_force_reaches_a_late_subscriber(rclpy_context):
+    """In process: steer_node commands on change only, so a subscription that matches after
+    the command went out (sim_node or a recorder discovered late) gets it sent again."""
+    import rclpy
+    from nav_msgs.msg import Odometry
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from std_msgs.msg import Float64
+
+    from swimmer_sim.nodes.steer_node import SteerNode
+
+    path = ROOT / "config" / "steer_synovial.yaml"
+    steer = SteerNode(context=rclpy_context, cli_args=[
+        "--ros-args", "--params-file", str(path), "-p", "map_samples:=10.0",
+        "-p", "status_rate:=0.0", "-p", "goal:=0.5", "-r", "__ns:=/late"])
+    node = rclpy.create_node("late_probe", namespace="/late", context=rclpy_context)
+    executor = SingleThreadedExecutor(context=rclpy_context)
+    executor.add_node(steer.node)
+    executor.add_node(node)
+    spin = lambda t: executor.spin_once(timeout_sec=t)  # noqa: E731
+    reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+    try:
+        early = []
+        node.create_subscription(Float64, "drive_frequency", lambda m: early.append(m.data),
+                                 reliable)
+        odom_pub = node.create_publisher(Odometry, "odom", 100)
+        wait_for(lambda: (odom_pub.get_subscription_count() > 0
+                          and steer._command_pub.get_subscription_count() > 0), 10.0,
+                 spin=spin, message="steer_node matched with the probe")
+        odom = Odometry()
+        for k in range(20):                  # at rest at x = 0 for 0.2 s of simulation
+            odom.header.stamp.nanosec = k * 10_000_000
+            odom_pub.publish(odom)
+        wait_for(lambda: early, 10.0, spin=spin, message="steer_node's first command")
+        commanded = early[-1]
+        assert commanded > 0
+        late = []
+        sub = node.create_subscription(Float64, "drive_frequency", lambda m: late.append(m.data),
+                                       reliable)
+        wait_for(lambda: late, 10.0, spin=spin,
+                 message=f"the command in force for a late subscriber "
+                         f"(matched publishers {sub.get_publisher_count()})")
+        assert late == [commanded] and early[-1] == commanded     # the same command, again
+    finally:
+        executor.shutdown(timeout_sec=1.0)
+        node.destroy_node()
+        steer.destroy()

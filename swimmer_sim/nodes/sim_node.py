@@ -11,7 +11,8 @@ Topics (relative names, so a namespace gives many swimmers)
   effect at the next cycle boundary; 0 finishes the cycle and then holds r = 0; during a hold a
   positive frequency starts a cycle at once. NaN, infinities, negative values and values above
   ``max_frequency`` are refused with a warning naming the value; the last valid frequency stays
-  in force.
+  in force. A command equal to the frequency requested last changes nothing and is not logged
+  (steer_node sends its command again to every subscription that matches late).
 - pub ``odom`` (nav_msgs/Odometry): ``pose.pose.position.x`` = COM position x (m),
   ``twist.twist.linear.x`` = COM velocity (m/s), identity orientation, zero covariances,
   ``header.frame_id`` ``odom``, ``child_frame_id`` ``base_link``.
@@ -246,6 +247,7 @@ class SimNode:
         self.cycles_published = 0
         self.commands_accepted = 0
         self.commands_refused = 0
+        self.commands_repeated = 0    # valid, equal to the frequency requested last: no-ops
 
         state_qos = QoSProfile(depth=100, history=HistoryPolicy.KEEP_LAST,
                                reliability=ReliabilityPolicy.RELIABLE)
@@ -443,7 +445,10 @@ class SimNode:
         self.command_frequency(msg.data, source="drive_frequency topic")
 
     def command_frequency(self, value, source="command") -> bool:
-        """Apply a frequency command (as from the topic); False, with a warning, if refused."""
+        """Apply a frequency command (as from the topic); False, with a warning, if refused.
+
+        A valid command equal to the frequency requested last is a no-op (True, not logged).
+        """
         top = float(self._values["max_frequency"])
         reason = None
         if (not isinstance(value, int | float) or isinstance(value, bool)
@@ -462,6 +467,9 @@ class SimNode:
             self.commands_refused += 1
             return False
         value = float(value)
+        if value == self.stepper.requested_frequency:
+            self.commands_repeated += 1
+            return True
         holding = self.stepper.holding
         self.stepper.request_frequency(value)
         t = self.sim_time_ns / NS_PER_S

@@ -17,8 +17,10 @@ Topics (relative names, so a namespace gives many swimmers)
 - sub ``cycle`` (geometry_msgs/Vector3Stamped): one summary per completed cycle (stamp = cycle
   start, x = net displacement m, y = period s, z = COM velocity at the end m/s).
 - sub ``goal`` (std_msgs/Float64, m; reliable, depth 10): target COM position; NaN clears it.
-- pub ``drive_frequency`` (std_msgs/Float64, Hz; reliable, depth 10): published only when the
-  command changes; 0 = finish the cycle, then hold.
+- pub ``drive_frequency`` (std_msgs/Float64, Hz; reliable, depth 10): published when the
+  command changes, and the command in force again whenever a subscription matches (one that
+  matches after a command went out never gets it; to sim_node a repeat is a no-op); 0 = finish
+  the cycle, then hold.
 - pub ``steer_status`` (diagnostic_msgs/DiagnosticStatus; reliable, depth 10): ``name``
   steer_node, ``level`` OK / WARN (model distrusted, probing) / ERROR (unreachable),
   ``message`` the mode (waiting, idle, driving_forward, driving_backward, settling, holding,
@@ -220,6 +222,7 @@ class SteerNode:
         from geometry_msgs.msg import Vector3Stamped
         from nav_msgs.msg import Odometry
         from rclpy.clock import Clock, ClockType
+        from rclpy.event_handler import PublisherEventCallbacks
         from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
         from std_msgs.msg import Float64
 
@@ -257,7 +260,10 @@ class SteerNode:
         state_qos = QoSProfile(depth=100, history=HistoryPolicy.KEEP_LAST,
                                reliability=ReliabilityPolicy.RELIABLE)
         self._Float64, self._DiagnosticStatus = Float64, DiagnosticStatus
-        self._command_pub = node.create_publisher(Float64, "drive_frequency", command_qos)
+        self._command = None          # the frequency in force (last published), Hz
+        self._command_pub = node.create_publisher(
+            Float64, "drive_frequency", command_qos,
+            event_callbacks=PublisherEventCallbacks(matched=self._on_command_matched))
         self._status_pub = node.create_publisher(DiagnosticStatus, "steer_status", command_qos)
         self._odom_sub = node.create_subscription(Odometry, "odom", self._on_odom, state_qos)
         self._cycle_sub = node.create_subscription(Vector3Stamped, "cycle", self._on_cycle,
@@ -301,9 +307,16 @@ class SteerNode:
             return
         self._run(self.planner.set_goal(None if math.isnan(value) else value), status=True)
 
+    def _on_command_matched(self, status):
+        # Commands are volatile and sent on change only: a subscription matched after the last
+        # one (sim_node or a recorder discovered late, or restarted) would never get it.
+        if status.total_count_change > 0 and self._command is not None:
+            self._command_pub.publish(self._Float64(data=self._command))
+
     def _run(self, commands, status=False):
         for frequency in commands:
-            self._command_pub.publish(self._Float64(data=float(frequency)))
+            self._command = float(frequency)
+            self._command_pub.publish(self._Float64(data=self._command))
         self._forward_log()
         key = (self.planner.mode, self.planner.commanded)     # cheap: runs for every sample
         if commands or status or key != self._last_status_key:

@@ -29,7 +29,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import wait_for
+from conftest import RecorderStatus, wait_for
 
 from swimmer_sim import supervisor as sv
 
@@ -60,25 +60,9 @@ def stamp_ns(s) -> int:
     return s.sec * 1_000_000_000 + s.nanosec
 
 
-# recorder.main catches KeyboardInterrupt and ExternalShutdownException, but rclpy's signal
-# handler shuts the context down asynchronously: the executor's next wait set ("the given
-# context is not valid") or a timer callback already taken (discover():
-# get_topic_names_and_types, "rcl node's context is invalid") then raises RCLError, exit
-# status 1, after the bag was finished. Reported to the recorder's owner; tolerated here.
-KNOWN_SHUTDOWN_RACE = re.compile(r"RCLError: .*context is (not valid|invalid)")
-
-
 def check_recorder_exit(code, log: str):
-    """The recorder exited cleanly, or by the known shutdown race after finishing its bag."""
-    if code == 0:
-        return
-    if code == 1 and KNOWN_SHUTDOWN_RACE.search(log) and "recorder: wrote" in log:
-        import warnings
-
-        warnings.warn("recorder exited 1 by the rclpy shutdown race (RCLError after SIGINT); "
-                      "the bag was finished", stacklevel=2)
-        return
-    raise AssertionError(f"recorder exited {code}:\n{log}")
+    """The recorder exited with status 0 (it finished its bag)."""
+    assert code == 0, f"recorder exited {code}:\n{log}"
 
 
 class SwimmerRun:
@@ -91,7 +75,7 @@ class SwimmerRun:
         from rclpy.executors import SingleThreadedExecutor
         from std_msgs.msg import Float64
 
-        from swimmer_sim.scripts._common import command_qos, create_counted_publisher, state_qos
+        from swimmer_sim.scripts._common import command_qos, state_qos
 
         self.tmp_path = tmp_path
         self.bag = tmp_path / "bag"
@@ -106,10 +90,9 @@ class SwimmerRun:
         # deep history: a 1 kHz burst must reach the recorder whole (sim_node keeps 10)
         deep = command_qos()
         deep.depth = 2000
-        # counted: the graph lists a subscriber before its reader is matched with our writer,
-        # and a message published in between is lost for it
-        self.command_pub = create_counted_publisher(self.node, Float64, "/drive_frequency", deep)
-        self.goal_pub = create_counted_publisher(self.node, Float64, "/goal", command_qos())
+        self.command_pub = self.node.create_publisher(Float64, "/drive_frequency", deep)
+        self.goal_pub = self.node.create_publisher(Float64, "/goal", command_qos())
+        self.recorder_status = RecorderStatus(self.node)
         self._odom_sub = None
         self._odom_type = Odometry
         self.stopped = False
@@ -117,36 +100,56 @@ class SwimmerRun:
     # -- starting ---------------------------------------------------------------------------
     def start(self, sim=None, steer=None, topics=None, record=True):
         """Recorder (unless ``record`` is False), sim_node with ``sim`` overrides of
-        config/synovial.yaml, steer_node with ``steer`` overrides (if given)."""
+        config/synovial.yaml, steer_node with ``steer`` overrides (if given); then wait until
+        the scenario's messages cannot be lost to discovery (:meth:`wait_connected`)."""
+        from swimmer_sim.nodes.recorder import DEFAULT_TOPICS
+
         config = sv.config_file("synovial")
         if record:
             extra = {"topics": list(topics)} if topics else {}
-            spec = sv.recorder(self.bag, **extra)
+            spec = sv.recorder(self.bag, status_period=0.2, **extra)
             spec.start_timeout = START_TIMEOUT
             self.sup.start(spec)
-        spec = sv.sim_node(config, **{"m1": M1, **(sim or {})})
+        sim = {"m1": M1, **(sim or {})}
+        spec = sv.sim_node(config, **sim)
         spec.start_timeout = START_TIMEOUT
         self.sup.start(spec)
         if steer is not None:
             spec = sv.steer_node(config, **{"m1": M1, **steer})
             spec.start_timeout = START_TIMEOUT
             self.sup.start(spec)
-        listeners = {"sim_node"}
-        if record and (topics is None or "drive_frequency" in topics):
-            listeners.add("recorder")
-        self.wait_listening("/drive_frequency", listeners, 30.0)
+        recorded = {"/" + t.lstrip("/") for t in (topics or DEFAULT_TOPICS)} if record else set()
+        publishers = {"/odom": 1, "/joint_states": 1, "/cycle": 1,
+                      "/clock": int(sim.get("publish_clock", True)),
+                      "/drive_frequency": 1 + (steer is not None), "/goal": 1,
+                      "/steer_status": int(steer is not None)}
+        self.wait_connected(
+            subscribers={self.command_pub: 1 + ("/drive_frequency" in recorded),
+                         self.goal_pub: (steer is not None) + ("/goal" in recorded)},
+            recorded={t: n for t, n in publishers.items() if t in recorded and n})
 
-    def wait_listening(self, topic, nodes, timeout=30.0):
-        """Until ``nodes`` (names) subscribe to ``topic`` and every subscriber is matched."""
+    def wait_connected(self, subscribers, recorded, timeout=30.0):
+        """Until this node's publishers and the recorder are matched, counted on both ends.
+
+        ``subscribers``: {publisher: n}, each DDS writer matched with n subscriptions and with
+        every one the graph lists; ``recorded``: {topic: n}, the recorder's reader matched with
+        n publishers (its ``recorder_status``). The graph lists an endpoint before the DDS
+        match, and a volatile message sent in between is lost for the late side.
+        """
         from swimmer_sim.scripts._common import all_matched
 
-        publisher = {"/drive_frequency": self.command_pub, "/goal": self.goal_pub}[topic]
-
         def ready():
-            names = {i.node_name for i in self.node.get_subscriptions_info_by_topic(topic)}
-            return set(nodes) <= names and all_matched(publisher)
+            return (all(p.get_subscription_count() >= n and all_matched(self.node, p)
+                        for p, n in subscribers.items() if n)
+                    and self.recorder_status.matched(recorded))
 
-        self.wait(ready, timeout, f"{sorted(nodes)} to subscribe to {topic}, all matched")
+        def state():
+            matched = {p.topic_name: f"{p.get_subscription_count()} of {n}"
+                       for p, n in subscribers.items()}
+            return (f"matched subscribers {matched}, the recorder matched with {recorded} "
+                    f"({self.recorder_status.describe(recorded)})")
+
+        self.wait(ready, timeout, state)
 
     def watch_odom(self):
         if self._odom_sub is None:
@@ -188,6 +191,28 @@ class SwimmerRun:
         except (OSError, ValueError):
             return {}
 
+    def wait_for_bag(self, predicate, timeout, message):
+        """Until ``predicate(bag)`` holds for the recorder's flushed chunks (a live file)."""
+        from swimmer_sim.recording.reader import open_bag
+
+        def check():
+            self.sup.check()
+            if not any(self.bag.glob("*.mcap")):
+                return False
+            try:
+                with open_bag(self.bag) as bag:
+                    return predicate(bag)
+            except (OSError, ValueError):
+                return False
+
+        wait_for(check, timeout, spin=self.spin, interval=0.1, message=message)
+
+    @staticmethod
+    def last_log_time(bag, topic) -> float:
+        """Log time (s) of the last message of ``topic`` in ``bag`` (-inf if none)."""
+        return max((m.log_time_ns * 1e-9 for m in bag.messages([topic], decode=False)),
+                   default=-math.inf)
+
     def wait_recorded(self, expected: dict[str, int], timeout=30.0):
         wait_for(lambda: all(self.recorded_counts().get(t, 0) >= n for t, n in expected.items()),
                  timeout, spin=self.spin, interval=0.1,
@@ -211,13 +236,24 @@ class SwimmerRun:
 
     def pause(self, pause=True) -> float:
         """Pause (or resume) sim_node; the simulation time of its latest published sample."""
+        found = re.search(r"at t = ([-+0-9.eE]+) s", self._pause(pause))
+        assert found, self._last_pause
+        return float(found.group(1))
+
+    def requested_frequency(self) -> float:
+        """The frequency sim_node requested last, as its pause service says when asked to
+        pause again (call it while paused: otherwise this pauses it)."""
+        found = re.search(r"drive frequency ([-+0-9.eE]+) Hz requested", self._pause(True))
+        assert found, self._last_pause
+        return float(found.group(1))
+
+    def _pause(self, pause) -> str:
         from std_srvs.srv import SetBool
 
         response = self.call(SetBool, "/pause", SetBool.Request(data=pause))
         assert response.success, response.message
-        found = re.search(r"at t = ([-+0-9.eE]+) s", response.message)
-        assert found, response.message
-        return float(found.group(1))
+        self._last_pause = response.message
+        return response.message
 
     # -- stopping and reading ---------------------------------------------------------------
     def stop(self):
@@ -320,12 +356,7 @@ def test_steady_frequency_matches_offline_orbit(swimmer):
     f = 1.0
     swimmer.start(sim=dict(drive_frequency=0.0, real_time_factor=100.0, publish_rate=2.0),
                   topics=["cycle", "drive_frequency", "/clock"])
-    # The recorder has discovered sim_node once its /clock arrives; then start the gait.
-    swimmer.wait_recorded({"/clock": 1}, timeout=30.0)
-    swimmer.wait(lambda: "subscribed to /cycle" in swimmer.log("recorder"), 10.0,
-                 "the recorder to subscribe to /cycle")
-    swimmer.spin_for(1.0)      # its reader's match with sim_node's writer follows the graph entry
-    swimmer.command(f)
+    swimmer.command(f)         # start() waited until the recorder matched sim_node's /cycle
     swimmer.wait_recorded({"/cycle": 12}, timeout=60.0)
     swimmer.pause()
     swimmer.stop()
@@ -358,7 +389,13 @@ def test_steady_frequency_matches_offline_orbit(swimmer):
 def test_frequency_switch_across_flip_reverses_within_two_cycles(swimmer):
     """Scenario 2: forward at 0.2 Hz, then a command of 1 Hz (across the flip at ~0.37 Hz):
     the switch lands on the next cycle boundary and the swimmer moves backward from the
-    first cycle after it (so within two cycles of the command)."""
+    first cycle after it (so within two cycles of the command).
+
+    The command goes out while sim_node is paused, so its simulation time is known exactly
+    (sim_node applies a command at its latest sample). Sent while running, its time would be
+    a guess: from the bag, the recorder's reception mapped through /clock, which a busy
+    recorder skews by its /clock backlog; from here, a command sent just before a boundary can
+    arrive after it and land a cycle later."""
     from swimmer_sim.recording.reader import open_bag
     from swimmer_sim.recording.tables import com_trajectory, cycle_table, frequency_timeline
 
@@ -368,7 +405,12 @@ def test_frequency_switch_across_flip_reverses_within_two_cycles(swimmer):
     swimmer.wait_cycles(3, timeout=60.0)
     swimmer.wait(lambda: swimmer.recorded_counts().get("/cycle", 0) >= 3, 30.0,
                  "the recorder to have the first cycles")
+    t_command = swimmer.pause()
     swimmer.command(fast)
+    swimmer.wait(lambda: swimmer.requested_frequency() == fast, 10.0,
+                 "sim_node to take the command while paused")
+    assert swimmer.pause() == t_command
+    swimmer.pause(False)
     swimmer.wait_cycles(4, timeout=60.0, predicate=lambda c: c.vector.y == 1.0 / fast)
     swimmer.pause()
     swimmer.stop()
@@ -379,7 +421,6 @@ def test_frequency_switch_across_flip_reverses_within_two_cycles(swimmer):
         cycles = cycle_table(bag)
         traj = com_trajectory(bag)
     assert list(timeline["frequency"]) == [fast]
-    t_command = float(timeline["t"][0])
     before = cycles[cycles["start"] < t_command]
     after = cycles[cycles["start"] >= t_command]
     assert before.size >= 3 and after.size >= 4
@@ -388,7 +429,7 @@ def test_frequency_switch_across_flip_reverses_within_two_cycles(swimmer):
     assert (before["displacement"] > 0).all()                       # forward
     boundary = before["start"][-1] + before["period"][-1]
     assert after["start"][0] == pytest.approx(boundary, abs=1e-9)    # at the next boundary
-    assert boundary - t_command <= 1.0 / slow + 0.2                 # the cycle in progress
+    assert 0 < boundary - t_command <= 1.0 / slow                   # the cycle in progress
     assert (after["displacement"][:2] < 0).any()                     # reversed within two
     assert (after["displacement"] < 0).all()
     np.testing.assert_allclose(after["displacement"][2:], offline_net(fast), rtol=1e-5)
@@ -410,8 +451,7 @@ def test_steering_goal_sequence_both_directions(swimmer, ros_env):
     goals = [0.3, -0.3]
     swimmer.start(sim=dict(drive_frequency=0.0, real_time_factor=40.0, publish_rate=10.0),
                   steer=dict(tolerance=tolerance))
-    swimmer.wait(lambda: "subscribed to /goal" in swimmer.log("recorder"), 30.0,
-                 "the recorder to subscribe to /goal")
+    swimmer.watch_odom()
     out_path = swimmer.tmp_path / "send_goals.out"
     with open(out_path, "w") as out:
         script = subprocess.Popen(
@@ -431,7 +471,9 @@ def test_steering_goal_sequence_both_directions(swimmer, ros_env):
         r"reached goal \d+/\d+ \([-+0-9.e]+ m\): x = ([-+0-9.e]+) m at t = ([0-9.e+]+) s",
         stdout)]
     assert len(reached) == len(goals)
-    swimmer.spin_for(0.3)
+    # the swimmer stays at the last goal: 5 s of simulation after it was reached
+    swimmer.wait(lambda: swimmer.odom and stamp(swimmer.odom[-1].header.stamp)
+                 >= reached[-1][1] + 5.0, 30.0, "5 s of simulation at the last goal")
     swimmer.pause()
     swimmer.stop()
 
@@ -478,25 +520,28 @@ def test_bad_commands_recorded_and_change_nothing(swimmer):
                            max_frequency=100.0))
     swimmer.wait(lambda: swimmer.recorded_counts().get("/odom", 0) >= 5, 30.0,
                  "the recorder to have the first states")
-    swimmer.wait_listening("/drive_frequency", {"sim_node", "recorder"})
     sent = []
     for value in BAD:
         swimmer.command(value)
         sent.append(value)
-        swimmer.spin_for(0.13)
+        swimmer.spin_for(0.13)          # the scenario: single bad commands while it swims
     burst = [(math.nan, -2.0, 1e12, math.inf)[k % 4] for k in range(1000)]
     t0 = time.monotonic()
     burst_wall = [time.time()]
     for k, value in enumerate(burst):
-        while time.monotonic() < t0 + k * 1e-3:       # 1 kHz
-            pass
+        # 1 kHz, sleeping to each slot: a busy wait here would take a core from the nodes
+        ahead = t0 + k * 1e-3 - time.monotonic()
+        if ahead > 0:
+            time.sleep(ahead)
         swimmer.command(value)
         sent.append(value)
         if k % 50 == 0:
             swimmer.spin(0.0)
     burst_wall.append(time.time())
     assert burst_wall[1] - burst_wall[0] < 2.0
-    swimmer.spin_for(1.0)
+    # the rate check below looks at the states logged up to 0.5 s after the burst
+    swimmer.wait_for_bag(lambda bag: swimmer.last_log_time(bag, "/odom") > burst_wall[1] + 0.5,
+                         30.0, "states recorded 0.5 s after the burst")
     swimmer.wait(lambda: swimmer.recorded_counts().get("/drive_frequency", 0) >= len(sent),
                  30.0, "the recorder to have every command")
     t_end = swimmer.pause()
@@ -553,9 +598,6 @@ def test_no_message_lost(swimmer):
     sim_topics = ["/odom", "/joint_states", "/clock", "/cycle"]
     swimmer.wait_recorded({t: 1 for t in sim_topics}, timeout=30.0)
     t0 = swimmer.pause()
-    swimmer.wait_listening("/drive_frequency", {"sim_node", "recorder"})
-    swimmer.wait_listening("/goal", {"recorder"})
-    swimmer.wait_recorded({"/odom": 1}, timeout=10.0)
     swimmer.pause(False)
     from std_msgs.msg import Float64
 
@@ -565,7 +607,7 @@ def test_no_message_lost(swimmer):
         swimmer.command(value)
         for g in goals[5 * k:5 * k + 5]:
             swimmer.goal_pub.publish(Float64(data=g))
-        swimmer.spin_for(0.7)
+        swimmer.spin_for(0.7)       # the scenario: each command runs for a while
     t1 = swimmer.pause()
     swimmer.stop()
 

@@ -36,6 +36,8 @@ Services
   time (which keeps running); the frequency in force continues from phase 0.
 - ``pause`` (std_srvs/SetBool): ``data: true`` pauses the simulation clock (nothing is
   published), ``data: false`` resumes it. Commands and resets are still accepted while paused.
+  The response message gives the simulation time and the frequency requested last
+  (``paused at t = 12.5 s; drive frequency 1 Hz requested``).
 
 Parameters
 ----------
@@ -495,8 +497,10 @@ class SimNode:
     def _on_pause(self, request, response):
         pause = bool(request.data)
         t = self.sim_time_ns / NS_PER_S
+        requested = f"drive frequency {self.stepper.requested_frequency:g} Hz requested"
         if pause == self._paused:
-            response.message = f"already {'paused' if pause else 'running'} at t = {t:.9g} s"
+            response.message = (f"already {'paused' if pause else 'running'} at t = {t:.9g} s; "
+                                f"{requested}")
         else:
             self._paused = pause
             self._reanchor()
@@ -505,7 +509,7 @@ class SimNode:
                     self._timer.cancel()
                 else:
                     self._timer.reset()
-            response.message = f"{'paused' if pause else 'resumed'} at t = {t:.9g} s"
+            response.message = f"{'paused' if pause else 'resumed'} at t = {t:.9g} s; {requested}"
             self.node.get_logger().info(response.message)
         response.success = True
         return response

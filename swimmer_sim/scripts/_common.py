@@ -8,12 +8,11 @@ from __future__ import annotations
 import argparse
 import sys
 import time
-import weakref
 
 from ..commands._common import finite_float, positive_float
 
 __all__ = ["ScriptNode", "add_common_arguments", "all_matched", "command_qos",
-           "create_counted_publisher", "state_qos", "topic",
+           "state_qos", "topic",
            "swimmer_params_from_node", "run_main", "positive_float", "finite_float"]
 
 
@@ -55,32 +54,22 @@ def state_qos():
                       reliability=ReliabilityPolicy.RELIABLE)
 
 
-def create_counted_publisher(node, msg_type, name: str, qos):
-    """``node.create_publisher`` that also counts the subscriptions matched with it.
+def all_matched(node, publisher) -> bool:
+    """True when ``publisher``'s DDS writer is matched with every subscription of its topic
+    that the ROS graph lists and that can match it (compatible QoS).
 
-    The ROS graph lists a subscription before the DDS reader is matched with this writer, and a
-    volatile message published in between is lost for it; :func:`all_matched` tells.
+    ``publisher.get_subscription_count()`` counts the DDS readers matched with the writer
+    (rmw_fastrtps tracks them from the writer's matched events); the graph lists a subscription
+    from its discovery announcement, which can come first, and a volatile message published
+    before the match is lost for that subscription. A caller that knows how many subscribers
+    to expect should also require that many (the graph may not list them all yet).
     """
-    from rclpy.event_handler import PublisherEventCallbacks
+    from rclpy.qos import QoSCompatibility, qos_check_compatible
 
-    matched = [0]
-
-    def on_matched(status):
-        matched[0] = status.current_count
-
-    publisher = node.create_publisher(msg_type, name, qos,
-                                      event_callbacks=PublisherEventCallbacks(matched=on_matched))
-    _MATCHED[publisher] = matched
-    return publisher
-
-
-_MATCHED: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
-
-
-def all_matched(publisher) -> bool:
-    """True when every subscription in the graph is matched (always for uncounted ones)."""
-    matched = _MATCHED.get(publisher)
-    return matched is None or matched[0] >= publisher.get_subscription_count()
+    listed = [info for info in node.get_subscriptions_info_by_topic(publisher.topic_name)
+              if qos_check_compatible(publisher.qos_profile, info.qos_profile)[0]
+              != QoSCompatibility.ERROR]
+    return publisher.get_subscription_count() >= len(listed)
 
 
 class ScriptNode:
@@ -125,13 +114,15 @@ class ScriptNode:
         return True
 
     def create_publisher(self, msg_type, name: str, qos):
-        """A publisher whose DDS-level matches are counted (see :meth:`all_matched`)."""
-        return create_counted_publisher(self.node, msg_type, name, qos)
+        """A publisher of the script's node."""
+        return self.node.create_publisher(msg_type, name, qos)
 
     def wait_for_subscribers(self, publisher, timeout: float) -> bool:
-        """Spin until ``publisher`` has a subscriber and (when counted) all are matched."""
+        """Spin until ``publisher`` has a matched subscriber and every subscriber the graph
+        lists is matched (:func:`all_matched`)."""
         return self.spin_until(
-            lambda: publisher.get_subscription_count() > 0 and all_matched(publisher), timeout)
+            lambda: (publisher.get_subscription_count() > 0
+                     and all_matched(self.node, publisher)), timeout)
 
     def publish_reliably(self, publisher, msg, timeout: float = 2.0) -> bool:
         """Publish and wait (bounded) until every matched subscriber acknowledged it.

@@ -36,7 +36,6 @@ from ._common import (
     add_common_arguments,
     all_matched,
     command_qos,
-    create_counted_publisher,
     finite_float,
     run_main,
     state_qos,
@@ -127,7 +126,7 @@ class GoalSequencer:
         self.failed: str | None = None
         self._status_since_goal = None
         self._float = Float64
-        self.pub = create_counted_publisher(node, Float64, topic(namespace, "goal"), command_qos())
+        self.pub = node.create_publisher(Float64, topic(namespace, "goal"), command_qos())
         self._subs = [
             node.create_subscription(Odometry, topic(namespace, "odom"), self._on_odom,
                                      state_qos()),
@@ -292,7 +291,7 @@ class GoalSequencer:
         graph = self.node.get_subscriptions_info_by_topic(self.pub.topic_name)
         if self.pub.get_subscription_count() < max(self.min_subscribers, len(graph), 1):
             return False
-        if not all_matched(self.pub):      # listed in the graph, not yet matched: would miss it
+        if not all_matched(self.node, self.pub):   # listed, not yet matched: would miss it
             return False
         if self.controller is None:
             return True

@@ -135,14 +135,13 @@ SUPERVISOR = ["-m", "swimmer_sim.supervisor", "--no-steer", "--real-time-factor"
 
 # ----------------------------------------------------------------------------- signals
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
-def test_signal_mid_run_leaves_complete_bag_and_no_strays(launch, tmp_path, sig):
+def test_signal_mid_run_leaves_complete_bag_and_no_strays(launch, tmp_path, recorder_status,
+                                                          sig):
     bag = tmp_path / "bag"
     run = launch([*SUPERVISOR, "--out", str(bag), "--log-dir", str(tmp_path / "logs")])
     run.wait_output(r"running recorder .* sim_node", 90.0)
-    wait_for(lambda: (tmp_path / "logs" / "sim_node.log").exists()
-             and "subscribed to /odom" in (tmp_path / "logs" / "recorder.log").read_text(),
-             30.0, interval=0.1, message="the recorder to subscribe to /odom")
-    time.sleep(1.0)
+    # mid-run: sim_node's states are flowing into the bag
+    recorder_status().wait_recorded({"/odom": 1, "/clock": 1}, 30.0, [run.proc])
     run.proc.send_signal(sig)
     code = run.wait(60.0)
     assert code == 130, run.output()
@@ -153,15 +152,14 @@ def test_signal_mid_run_leaves_complete_bag_and_no_strays(launch, tmp_path, sig)
     assert "recorder: wrote" in recorder_log
 
 
-def test_double_ctrl_c_still_leaves_complete_bag(launch, tmp_path):
+def test_double_ctrl_c_still_leaves_complete_bag(launch, tmp_path, recorder_status):
     """A second Ctrl-C hurries the stop; the recorder still finishes its bag."""
     bag = tmp_path / "bag"
     run = launch([*SUPERVISOR, "--out", str(bag), "--log-dir", str(tmp_path / "logs")])
     run.wait_output(r"running recorder .* sim_node", 90.0)
-    wait_for(lambda: "subscribed to /odom" in (tmp_path / "logs" / "recorder.log").read_text(),
-             30.0, interval=0.1, message="the recorder to subscribe to /odom")
+    recorder_status().wait_recorded({"/odom": 1, "/clock": 1}, 30.0, [run.proc])
     run.proc.send_signal(signal.SIGINT)
-    time.sleep(0.05)
+    time.sleep(0.05)           # the scenario: a second Ctrl-C while the first one is handled
     run.proc.send_signal(signal.SIGINT)
     started = time.monotonic()
     assert run.wait(30.0) == 130, run.output()
@@ -183,15 +181,13 @@ def test_sigint_while_starting_leaves_complete_bag(launch, tmp_path):
     assert_no_strays(run.tag)
 
 
-def test_sigkill_of_supervisor_leaves_no_strays(launch, tmp_path):
+def test_sigkill_of_supervisor_leaves_no_strays(launch, tmp_path, recorder_status):
     """Even SIGKILL of the supervisor: the nodes get SIGTERM from the kernel
     (PR_SET_PDEATHSIG), and the recorder still finishes its bag."""
     bag = tmp_path / "bag"
     run = launch([*SUPERVISOR, "--out", str(bag), "--log-dir", str(tmp_path / "logs")])
     run.wait_output(r"running recorder .* sim_node", 90.0)
-    wait_for(lambda: "subscribed to /odom" in (tmp_path / "logs" / "recorder.log").read_text(),
-             30.0, interval=0.1, message="the recorder to subscribe to /odom")
-    time.sleep(0.5)
+    recorder_status().wait_recorded({"/odom": 1}, 30.0, [run.proc])
     run.proc.kill()
     assert run.wait(10.0) == -signal.SIGKILL
     assert_no_strays(run.tag, timeout=30.0)
@@ -208,13 +204,13 @@ def supervisor(tmp_path, ros_env):
         sup.stop()
 
 
-def test_stop_order_recorder_last(supervisor, tmp_path, monkeypatch):
+def test_stop_order_recorder_last(supervisor, tmp_path, monkeypatch, recorder_status):
     bag = tmp_path / "bag"
-    supervisor.start(sv.recorder(bag))
+    supervisor.start(sv.recorder(bag, status_period=0.2))
     supervisor.start(sv.sim_node(sv.config_file("synovial"), drive_frequency=1.0,
                                  real_time_factor=20.0, publish_rate=10.0))
-    wait_for(lambda: "subscribed to /odom" in supervisor.get("recorder").log_text(), 30.0,
-             interval=0.1, message="the recorder to subscribe to /odom")
+    recorder_status().wait_recorded({"/odom": 1, "/clock": 1}, 30.0,
+                                    [p.popen for p in supervisor.processes])
     order = []
     original = sv.ManagedProcess.signal
 
@@ -280,12 +276,12 @@ def test_demo_end_to_end_short(launch, tmp_path):
     assert_no_strays(run.tag)
 
 
-def test_demo_ctrl_c_leaves_complete_bag(launch, tmp_path):
+def test_demo_ctrl_c_leaves_complete_bag(launch, tmp_path, recorder_status):
     bag = tmp_path / "demo"
     run = launch(["-m", "swimmer_sim.demo", "--no-map", "--real-time-factor", "5",
                   "--out", str(bag)], name="demo")
     run.wait_output(r"goal 1/2", 90.0)
-    time.sleep(1.0)
+    recorder_status().wait_recorded({"/odom": 1, "/clock": 1}, 30.0, [run.proc])
     run.proc.send_signal(signal.SIGINT)
     code = run.wait(60.0)
     out = run.output()

@@ -23,13 +23,9 @@ $(STAMP): requirements.txt setup.py setup.cfg package.xml
 run: $(STAMP)
 	$(PY) -m swimmer_sim.demo $(ARGS)
 
-# A few subprocess ROS tests depend on DDS discovery and wall-clock timing on a loaded 2-core
-# machine; tests that fail are run once more (and must pass then). Deterministic failures fail
-# twice; "no tests collected" still fails.
 test: $(STAMP)
 	$(PY) -m ruff check swimmer_sim test bench setup.py
-	$(PY) -m pytest $(ARGS) || { echo "== re-running the failed tests once"; \
-		$(PY) -m pytest --last-failed --last-failed-no-failures none $(ARGS); }
+	$(PY) -m pytest $(ARGS)
 
 bench: $(STAMP)
 	$(PY) bench/run_all.py $(ARGS)

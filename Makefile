@@ -4,8 +4,12 @@ VENV   ?= .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.swimmer_sim-installed
 ARGS   ?=
+NPM    ?= npm
+# The tests' MCAP checker (Node.js): its pinned npm packages, installed next to it.
+MCAP_CHECK       := test/mcap_check
+MCAP_CHECK_STAMP := $(MCAP_CHECK)/node_modules/.swimmer_sim-installed
 
-.PHONY: run test bench lint figures venv clean
+.PHONY: run test bench lint figures venv mcap-check clean
 
 venv: $(STAMP)
 
@@ -23,9 +27,24 @@ $(STAMP): requirements.txt setup.py setup.cfg package.xml
 run: $(STAMP)
 	$(PY) -m swimmer_sim.demo $(ARGS)
 
-test: $(STAMP)
+test: $(STAMP) mcap-check
 	$(PY) -m ruff check swimmer_sim test bench setup.py
 	$(PY) -m pytest $(ARGS)
+
+# Without node and npm there is nothing to install: the bag-validation tests then skip, or fail
+# under CI=true, saying how to install them.
+HAVE_NODE := $(shell command -v node >/dev/null 2>&1 && command -v $(NPM) >/dev/null 2>&1 \
+	&& echo yes)
+ifeq ($(HAVE_NODE),yes)
+mcap-check: $(MCAP_CHECK_STAMP)
+else
+mcap-check:
+	@echo "note: node/npm not found (apt-get install nodejs npm): bags will not be validated"
+endif
+
+$(MCAP_CHECK_STAMP): $(MCAP_CHECK)/package.json $(MCAP_CHECK)/package-lock.json
+	cd $(MCAP_CHECK) && $(NPM) ci --no-audit --no-fund --loglevel=error
+	touch $@
 
 bench: $(STAMP)
 	$(PY) bench/run_all.py $(ARGS)
@@ -37,4 +56,4 @@ figures: $(STAMP)
 	$(PY) -m swimmer_sim.cli figures --out docs/figures --results docs/RESULTS.md
 
 clean:
-	rm -rf $(VENV) build install log *.egg-info
+	rm -rf $(VENV) build install log *.egg-info $(MCAP_CHECK)/node_modules

@@ -7,12 +7,19 @@ share a domain. An exported ROS_DOMAIN_ID is overridden: it may be the user's ow
 
 Node subprocesses (the console scripts of the venv): :func:`start_node` starts one,
 :func:`wait_for_nodes` waits while they run, :meth:`NodeProcess.stop` stops one and returns its
-exit status and output; :func:`warm_kernels` compiles the physics kernels first.
+exit status and output; :func:`warm_kernels` compiles the physics kernels first;
+:class:`RecorderStatus` follows a recorder's ``recorder_status``.
+
+Bags: :func:`validate_bag` runs the project's MCAP checker (``test/mcap_check``, Foxglove's
+readers under Node.js, installed by ``make test``) on a bag a test wrote.
 """
 
 from __future__ import annotations
 
+import json
 import os
+import re
+import shutil
 import signal
 import subprocess
 import sys
@@ -262,3 +269,95 @@ def warm_kernels():
 def pytest_report_header(config):
     return (f"ROS_DOMAIN_ID={DOMAIN_LEASE.domain_id} (leased: {DOMAIN_LEASE.path}), "
             f"ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST")
+
+
+# ------------------------------------------------------------------------------ MCAP checker
+MCAP_CHECK_DIR = Path(__file__).resolve().parent / "mcap_check"
+#: Written by ``make test`` after ``npm ci`` in MCAP_CHECK_DIR (Makefile: MCAP_CHECK_STAMP).
+MCAP_CHECK_STAMP = MCAP_CHECK_DIR / "node_modules" / ".swimmer_sim-installed"
+NODE_MIN_MAJOR = 20       # @foxglove/rosmsg2-serialization 3 needs Node.js 20
+NODE_MISSING = ("the bag validator needs Node.js >= 20 and npm: apt-get install nodejs npm "
+                "(or nodejs from nodejs.org on an older distribution), then make test")
+
+
+def in_ci() -> bool:
+    """Whether this run is CI (``CI=true``, as CI services set it)."""
+    return os.environ.get("CI", "").strip().lower() in ("1", "true", "yes")
+
+
+class McapChecker:
+    """``test/mcap_check/check_mcap.mjs`` under ``node``, or why it cannot run.
+
+    ``missing_node`` (Node.js or npm missing or too old) makes :meth:`check` skip, or fail
+    under CI; ``not_installed`` (node is there but ``make test`` did not install the checker's
+    npm packages) makes it fail. Both are None when it can run.
+    """
+
+    def __init__(self):
+        self.node = shutil.which("node")
+        self.script = MCAP_CHECK_DIR / "check_mcap.mjs"
+        self.missing_node = None
+        self.not_installed = None
+        if self.node is None or shutil.which("npm") is None:
+            self.missing_node = f"node or npm not found: {NODE_MISSING}"
+            return
+        version = subprocess.run([self.node, "--version"], capture_output=True, text=True,
+                                 timeout=60).stdout.strip()
+        found = re.match(r"v(\d+)\.", version)
+        if not found or int(found.group(1)) < NODE_MIN_MAJOR:
+            self.missing_node = f"node {version or '(unknown version)'} is too old: {NODE_MISSING}"
+            return
+        if not MCAP_CHECK_STAMP.is_file():
+            self.not_installed = (f"the bag validator's npm packages are not installed in "
+                                  f"{MCAP_CHECK_DIR}: run make test (it runs npm ci there)")
+
+    def check(self, files) -> list[dict]:
+        """Run the checker on ``files`` (one node process); its JSON report per file."""
+        if self.missing_node is not None:
+            if in_ci():
+                pytest.fail(f"CI=true: {self.missing_node}", pytrace=False)
+            pytest.skip(self.missing_node)
+        if self.not_installed is not None:
+            pytest.fail(self.not_installed, pytrace=False)
+        done = subprocess.run([self.node, str(self.script), *map(str, files)],
+                              capture_output=True, text=True, timeout=120)
+        assert done.returncode == 0, f"MCAP checker: {done.stderr.strip() or done.stdout}"
+        return [json.loads(line) for line in done.stdout.splitlines() if line.strip()]
+
+
+@pytest.fixture(scope="session")
+def mcap_checker():
+    """The session's :class:`McapChecker`."""
+    return McapChecker()
+
+
+@pytest.fixture
+def validate_bag(mcap_checker):
+    """``validate_bag(bag_dir)``: the bag's .mcap files pass the project's MCAP checker (what
+    Foxglove needs: CRCs, summary and statistics true to the data, ros2 profile, ros2msg
+    schemas that parse, cdr messages that decode), and its metadata.yaml counts the same
+    messages per topic. Returns {topic: message count}.
+
+    Call it after the test's own assertions: without Node.js it skips (fails under CI).
+    """
+    def validate(bag_dir) -> dict[str, int]:
+        bag_dir = Path(bag_dir)
+        files = sorted(bag_dir.glob("*.mcap"))
+        assert files, f"no .mcap file in {bag_dir}"
+        counts: dict[str, int] = {}
+        for report in mcap_checker.check(files):
+            for topic, channel in report["channels"].items():
+                counts[topic] = counts.get(topic, 0) + channel["messages"]
+        metadata = bag_dir / "metadata.yaml"
+        if metadata.is_file():
+            import yaml
+
+            info = yaml.safe_load(metadata.read_text())["rosbag2_bagfile_information"]
+            listed = {t["topic_metadata"]["name"]: t["message_count"]
+                      for t in info["topics_with_message_count"]}
+            assert listed == counts, f"metadata.yaml counts {listed}, the .mcap files {counts}"
+            assert info["message_count"] == sum(counts.values())
+        return counts
+
+    return validate
+

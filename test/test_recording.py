@@ -9,8 +9,6 @@ from __future__ import annotations
 import array
 import json
 import math
-import os
-import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -425,37 +423,63 @@ def test_analyze_cli_table_and_figure(tmp_path, capsys):
     assert "--beta" in capsys.readouterr().err
 
 
-# --- Foxglove's readers --------------------------------------------------------------------------
+# --- the project's MCAP checker (Foxglove's readers, test/mcap_check) ----------------------------
 
-def _mcap_validate():
-    """The mcap-validate tool with its npm packages, installed once under the venv."""
-    source = Path(__file__).resolve().parents[2] / "shared" / "tools" / "mcap-validate"
-    source = Path(os.environ.get("MCAP_VALIDATE_DIR", source))
-    node, npm = shutil.which("node"), shutil.which("npm")
-    if not (source / "validate_mcap.mjs").is_file() or node is None or npm is None:
-        pytest.skip("mcap-validate, node or npm not available")
-    cache = Path(sys.prefix) / "tools" / "mcap-validate"
-    if not (cache / "node_modules" / "@mcap" / "core").is_dir():
-        cache.mkdir(parents=True, exist_ok=True)
-        for name in ("package.json", "validate_mcap.mjs"):
-            shutil.copy2(source / name, cache / name)
-        try:
-            subprocess.run([npm, "install", "--no-audit", "--no-fund"], cwd=cache, check=True,
-                           capture_output=True, timeout=240)
-        except (subprocess.SubprocessError, OSError) as exc:
-            pytest.skip(f"npm install of mcap-validate failed: {exc}")
-    shutil.copy2(source / "validate_mcap.mjs", cache / "validate_mcap.mjs")
-    return node, cache / "validate_mcap.mjs"
+@pytest.mark.parametrize("compression", ["none", "zstd", "lz4"])
+def test_mcap_checker_accepts_the_writers_bags(tmp_path, validate_bag, compression):
+    messages = write_sample_bag(tmp_path / "bag", chunk_size=4096, compression=compression)
+    counts = validate_bag(tmp_path / "bag")
+    expected: dict[str, int] = {"/goal": 0}
+    for topic, *_ in messages:
+        expected[topic] = expected.get(topic, 0) + 1
+    assert counts == expected
 
 
-@pytest.mark.slow
-def test_foxglove_mcap_validate_accepts_bag(sample_bag):
-    node, script = _mcap_validate()
-    path, messages = sample_bag
-    result = subprocess.run([node, str(script), str(path / "sample_0.mcap")],
-                            capture_output=True, text=True, timeout=120)
-    assert result.returncode == 0, result.stderr + result.stdout
-    assert f"indexed: ok, {len(messages)} messages decoded" in result.stdout
+def _broken(data: bytes, how: str) -> bytes:
+    """``data`` (a complete sample bag) damaged in one way."""
+    out = bytearray(data)
+    if how == "truncated":
+        return data[:len(data) // 2]
+    if how == "chunk_byte":
+        out[len(out) // 3] ^= 0x40            # inside a chunk's records
+    elif how == "summary_byte":
+        out[-200] ^= 0x01                     # inside the summary section
+    elif how == "trailing_byte":
+        out += b"\0"
+    return bytes(out)
+
+
+@pytest.mark.parametrize(("how", "problem"), [
+    ("truncated", "incomplete"),
+    ("chunk_byte", "CRC"),
+    ("summary_byte", "summary CRC"),
+    ("trailing_byte", "remaining after MCAP footer"),
+])
+def test_mcap_checker_rejects_a_damaged_file(tmp_path, mcap_checker, how, problem):
+    write_sample_bag(tmp_path / "bag", chunk_size=4096)
+    damaged = tmp_path / "damaged_0.mcap"
+    damaged.write_bytes(_broken((tmp_path / "bag" / "bag_0.mcap").read_bytes(), how))
+    with pytest.raises(AssertionError, match=problem):
+        mcap_checker.check([damaged])
+
+
+@pytest.mark.parametrize(("change", "problem"), [
+    ({"serialization_format": "json"}, 'message encoding "json", not "cdr"'),
+    ({"definition": ("ros2msg", "float64 data\nnot a field line")}, "does not parse"),
+    ({"definition": ("ros2msg", "uint8 data")}, "decodes from 5 of its 12 bytes"),
+])
+def test_mcap_checker_rejects_what_foxglove_cannot_decode(tmp_path, mcap_checker, change,
+                                                          problem):
+    """A wrong message encoding, a schema that does not parse, a schema shorter than the
+    payload (Float64 messages declared as uint8)."""
+    from rclpy.serialization import serialize_message
+    from std_msgs.msg import Float64
+
+    with BagWriter(tmp_path / "bag") as writer:
+        writer.add_topic("/goal", "std_msgs/msg/Float64", **change)
+        writer.write("/goal", serialize_message(Float64(data=1.5)), 1000)
+    with pytest.raises(AssertionError, match=problem):
+        mcap_checker.check(sorted((tmp_path / "bag").glob("*.mcap")))
 
 
 def test_reading_and_analysis_do_not_import_rclpy():

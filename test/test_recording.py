@@ -219,6 +219,32 @@ def test_mcap_file_layout(sample_bag):
         summary.statistics.message_count
 
 
+def test_topic_without_messages_has_its_channel_in_the_data_section(tmp_path, validate_bag):
+    """A topic declared but never written, after a flush (the recorder's state at close when
+    it subscribed to a topic nobody published on): its Schema and Channel records are in the
+    data section too, not only in the summary."""
+    from mcap.records import Channel, DataEnd, Schema
+    from mcap.stream_reader import StreamReader
+    from rclpy.serialization import serialize_message
+    from std_msgs.msg import Float64
+
+    with BagWriter(tmp_path / "bag") as writer:
+        writer.add_topic("/drive_frequency", "std_msgs/msg/Float64")
+        writer.add_topic("/steer_status", "std_msgs/msg/String")
+        writer.write("/drive_frequency", serialize_message(Float64(data=0.5)), 1000)
+        writer.flush()
+    in_data = []
+    with open(tmp_path / "bag" / "bag_0.mcap", "rb") as f:
+        for record in StreamReader(f).records:
+            if isinstance(record, DataEnd):
+                break
+            if isinstance(record, Schema | Channel):
+                in_data.append(record.name if isinstance(record, Schema) else record.topic)
+    assert sorted(in_data) == ["/drive_frequency", "/steer_status", "std_msgs/msg/Float64",
+                               "std_msgs/msg/String"]
+    assert validate_bag(tmp_path / "bag") == {"/drive_frequency": 1, "/steer_status": 0}
+
+
 @pytest.mark.parametrize("mode", ["directory", "mcap"])
 def test_rosbags_anyreader_reads_every_message(sample_bag, mode):
     from rosbags.highlevel import AnyReader

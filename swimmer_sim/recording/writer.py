@@ -22,8 +22,9 @@ metadata.yaml of such a file, and :mod:`swimmer_sim.recording.reader` reads it e
 
 ``custom_data`` (metadata.yaml) is also written as an MCAP metadata record ``custom_data``
 whenever it changes, so it survives a SIGKILL. Channels are registered lazily, before the first
-message of a topic (or at close for topics that never got a message), so a channel record
-always precedes its messages in the same chunk.
+message of a topic (or at close for topics that never got a message, in a last chunk of their
+own), so a channel record always precedes its messages in the same chunk, and every schema and
+channel of the summary is also in the data section, as the MCAP specification requires.
 """
 
 from __future__ import annotations
@@ -58,6 +59,32 @@ _COMPRESSION = {
     "zstd": CompressionType.ZSTD,
     "lz4": CompressionType.LZ4,
 }
+
+
+class _Writer(Writer):
+    """mcap's Writer, except that ``finish`` writes a last chunk that holds Schema and Channel
+    records but no message instead of dropping it.
+
+    mcap-python writes a chunk only if it holds a message, so the channel of a topic that never
+    got one, registered at close, ended up in the summary only; the MCAP specification has the
+    summary's Schema and Channel records duplicate data-section records (rosbag2's C++ writer
+    writes such a chunk). Its message times are 0, as the specification has them for a chunk
+    without messages. Overrides the name-mangled ``Writer.__finalize_chunk``; BagWriter's tests
+    (and the MCAP checker of the test suite) fail if mcap renames it.
+    """
+
+    _finishing = False
+
+    def finish(self):
+        self._finishing = True
+        super().finish()
+
+    def _Writer__finalize_chunk(self):  # noqa: N802 - Writer.__finalize_chunk, name-mangled
+        builder = self._Writer__chunk_builder
+        if self._finishing and builder is not None and builder.num_messages == 0 \
+                and builder.count > 0:
+            builder.num_messages = 1        # only the "has a message" test reads it
+        super()._Writer__finalize_chunk()
 
 
 def default_bag_path(root="bags", now: _dt.datetime | None = None) -> Path:
@@ -105,7 +132,7 @@ class BagWriter:
         self.mcap_path = self.path / (file_name or mcap_filename(self.path))
         self._topics: dict[str, _Topic] = {}
         self._schemas: dict[str, int] = {}
-        self._writer: Writer | None = None
+        self._writer: _Writer | None = None
         self._stream = None
         self._start_ns: int | None = None
         self._end_ns: int | None = None
@@ -122,8 +149,8 @@ class BagWriter:
         self.path.mkdir(parents=True)
         self.mcap_path = self.path / (self.file_name or mcap_filename(self.path))
         self._stream = open(self.mcap_path, "xb")  # noqa: SIM115 - closed by close()
-        self._writer = Writer(self._stream, chunk_size=self.chunk_size,
-                              compression=self._compression_type, enable_crcs=True)
+        self._writer = _Writer(self._stream, chunk_size=self.chunk_size,
+                               compression=self._compression_type, enable_crcs=True)
         self._writer.start(profile="ros2", library=self.library)
         if self.custom_data:
             self._writer.add_metadata(CUSTOM_DATA_RECORD, dict(self.custom_data))

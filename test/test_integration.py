@@ -341,7 +341,7 @@ def read(bag, topic):
 
 # ------------------------------------------------------------------------------------------ 1
 @prints_bag_summary_on_failure
-def test_steady_frequency_matches_offline_orbit(swimmer):
+def test_steady_frequency_matches_offline_orbit(swimmer, validate_bag):
     """Scenario 1: at a constant frequency every cycle after the first two in the bag has the
     offline orbit's net displacement; the bag's analysis predicts the same (from the sim_node
     parameters the recorder stored). At real_time_factor 100: a cycle takes 10 ms of wall
@@ -382,11 +382,12 @@ def test_steady_frequency_matches_offline_orbit(swimmer):
     assert len(got) == cycles.size
     assert [c.vector.x for c in got] == list(cycles["displacement"])
     assert [c.vector.y for c in got] == list(cycles["period"])
+    validate_bag(swimmer.bag)
 
 
 # ------------------------------------------------------------------------------------------ 2
 @prints_bag_summary_on_failure
-def test_frequency_switch_across_flip_reverses_within_two_cycles(swimmer):
+def test_frequency_switch_across_flip_reverses_within_two_cycles(swimmer, validate_bag):
     """Scenario 2: forward at 0.2 Hz, then a command of 1 Hz (across the flip at ~0.37 Hz):
     the switch lands on the next cycle boundary and the swimmer moves backward from the
     first cycle after it (so within two cycles of the command).
@@ -436,11 +437,12 @@ def test_frequency_switch_across_flip_reverses_within_two_cycles(swimmer):
     # the COM itself: two cycles after the boundary it is behind where it was at the boundary
     x = np.interp([boundary, boundary + 2.0 / fast], traj["t"], traj["x"])
     assert x[1] < x[0]
+    validate_bag(swimmer.bag)
 
 
 # ------------------------------------------------------------------------------------------ 3
 @prints_bag_summary_on_failure
-def test_steering_goal_sequence_both_directions(swimmer, ros_env):
+def test_steering_goal_sequence_both_directions(swimmer, ros_env, validate_bag):
     """Scenario 3: goals +0.3 m then -0.3 m (forward needs a low frequency, backward a high
     one), sent with the ``send_goals`` script: steer_node reaches each within its tolerance
     (at rest), and the bag shows both directions and where the swimmer stopped."""
@@ -498,6 +500,7 @@ def test_steering_goal_sequence_both_directions(swimmer, ros_env):
     # it stopped at the last goal and stayed there
     assert abs(traj["x"][-1] - goals[-1]) <= tolerance
     assert abs(traj["v"][-1]) < 1e-2
+    validate_bag(swimmer.bag)
 
 
 # ------------------------------------------------------------------------------------------ 4
@@ -505,7 +508,7 @@ BAD = [math.nan, -1.0, -math.inf, math.inf, 1e9, 150.0, -0.0001]
 
 
 @prints_bag_summary_on_failure
-def test_bad_commands_recorded_and_change_nothing(swimmer):
+def test_bad_commands_recorded_and_change_nothing(swimmer, validate_bag):
     """Scenario 4: NaN, negative, infinite and huge commands and a 1 kHz burst of them are in
     the bag, every state in the bag is the offline stepper's at the one valid frequency, and
     the simulation kept its publish rate (no gap, simulation time kept pace with the wall
@@ -579,11 +582,12 @@ def test_bad_commands_recorded_and_change_nothing(swimmer):
     assert sim_span / wall_span == pytest.approx(rtf, rel=0.25)
     refused = swimmer.log("sim_node").count("refused drive frequency")
     assert refused >= len(BAD)
+    validate_bag(swimmer.bag)
 
 
 # ------------------------------------------------------------------------------------------ 5
 @prints_bag_summary_on_failure
-def test_no_message_lost(swimmer):
+def test_no_message_lost(swimmer, validate_bag):
     """Scenario 5: counts published = counts recorded. sim_node is paused once the recorder has
     every one of its topics; what it publishes between resume (t0) and the next pause (t1) is
     known exactly (the states on the sample grid in (t0, t1], the cycles that end in it), and
@@ -644,6 +648,7 @@ def test_no_message_lost(swimmer):
             rb_counts[conn.topic] = rb_counts.get(conn.topic, 0) + 1
     assert {t: n for t, n in rb_counts.items() if n} == {t: n for t, n in counts.items() if n}
 
+    assert validate_bag(swimmer.bag) == counts          # Foxglove's readers count the same
 
 
 # ------------------------------------------------------------------------ the control scripts

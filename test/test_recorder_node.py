@@ -253,7 +253,8 @@ def check_bag(bag_dir: Path, published, hashes):
 
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
-def test_recorder_bag_equals_published(tmp_path, ros_env, ros_node, recorder_status, sig):
+def test_recorder_bag_equals_published(tmp_path, ros_env, ros_node, recorder_status,
+                                       validate_bag, sig):
     sim_time = sig == signal.SIGTERM  # also covers use_sim_time for the log times
     proc = start_recorder(tmp_path, ros_env, f"use_sim_time:={str(sim_time).lower()}")
     try:
@@ -267,9 +268,11 @@ def test_recorder_bag_equals_published(tmp_path, ros_env, ros_node, recorder_sta
         assert min(times) >= 100_000_000_000 and max(times) <= 100_500_000_000
     else:
         assert min(times) > 1_000_000_000_000_000_000  # wall clock, ns since the epoch
+    assert validate_bag(proc.bag) == {t: len(m) for t, m in published.items()}
 
 
-def test_recorder_sigkill_keeps_flushed_chunks(tmp_path, ros_env, ros_node, recorder_status):
+def test_recorder_sigkill_keeps_flushed_chunks(tmp_path, ros_env, ros_node, recorder_status,
+                                               validate_bag):
     from rosbags.highlevel import AnyReader
 
     proc = start_recorder(tmp_path, ros_env, "custom_data:=['swimmer.fluid=power']")
@@ -304,9 +307,10 @@ def test_recorder_sigkill_keeps_flushed_chunks(tmp_path, ros_env, ros_node, reco
     # custom_data survives the kill (an MCAP metadata record written when it was set)
     info = yaml.safe_load((proc.bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
     assert info["custom_data"] == {"swimmer.fluid": "power"}
+    assert sum(validate_bag(proc.bag).values()) == salvaged      # the repaired file
 
 
-def test_recorder_copies_sim_node_parameters(tmp_path, ros_env, rclpy_context):
+def test_recorder_copies_sim_node_parameters(tmp_path, ros_env, rclpy_context, validate_bag):
     import math
     import threading
 
@@ -339,9 +343,11 @@ def test_recorder_copies_sim_node_parameters(tmp_path, ros_env, rclpy_context):
     assert custom["sim_node.eta0"] == "nan" and custom["sim_node.publish_clock"] == "true"
     assert SwimmerParams.from_custom_data(custom) == SwimmerParams(fluid="power", beta=1.5,
                                                                    m1=0.01)
+    validate_bag(proc.bag)
 
 
-def test_recorder_counts_under_1khz_load(tmp_path, ros_env, ros_node, recorder_status):
+def test_recorder_counts_under_1khz_load(tmp_path, ros_env, ros_node, recorder_status,
+                                         validate_bag):
     """5 s at 1000 msg/s aggregate over the swimmer's topics: every message is recorded."""
     from nav_msgs.msg import Odometry
     from rosgraph_msgs.msg import Clock
@@ -377,10 +383,11 @@ def test_recorder_counts_under_1khz_load(tmp_path, ros_env, ros_node, recorder_s
     with open_bag(proc.bag) as bag:
         assert bag.complete
         assert {t: bag.topics[t].message_count for t in published} == published
+    assert {t: n for t, n in validate_bag(proc.bag).items() if t in published} == published
 
 
 def test_recorder_adapts_to_a_best_effort_publisher(tmp_path, ros_env, ros_node,
-                                                    recorder_status):
+                                                    recorder_status, validate_bag):
     """Subscribed reliable while only a subscriber existed, then re-subscribed best effort."""
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from std_msgs.msg import Float64
@@ -418,10 +425,12 @@ def test_recorder_adapts_to_a_best_effort_publisher(tmp_path, ros_env, ros_node,
         values = [m.message.data for m in bag.messages(topic)]
     assert len(values) >= 5 and values == sorted(values)
     assert set(values) <= {m.data for m in sent}
+    assert validate_bag(proc.bag) == {topic: len(values)}
 
 
 def test_recorder_status_reports_subscriptions_matches_and_counts(tmp_path, ros_env, ros_node,
-                                                                   recorder_status):
+                                                                   recorder_status,
+                                                                   validate_bag):
     """``recorder_status``: the first one (transient local) before any publisher; subscribed,
     typed and matched once a publisher appears; messages counted (at ``status_period``); a
     second publisher matched too, and a destroyed one no longer."""
@@ -465,6 +474,7 @@ def test_recorder_status_reports_subscriptions_matches_and_counts(tmp_path, ros_
     finally:
         code = stop_recorder(proc, signal.SIGINT)
     assert code == 0, log_text(proc)
+    assert validate_bag(proc.bag) == {odom: 7}
 
 
 def test_recorder_status_levels(tmp_path, rclpy_context, monkeypatch):

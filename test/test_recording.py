@@ -321,7 +321,7 @@ def _truncated_copy(tmp_path, cut):
     (1, 300),     # killed while writing the message index after the last chunk
     (1500, 250),  # killed while writing the last chunk: the chunks before it are read
 ])
-def test_truncated_bag_reads_complete_chunks_and_repairs(tmp_path, cut, expected):
+def test_truncated_bag_reads_complete_chunks_and_repairs(tmp_path, validate_bag, cut, expected):
     from rosbags.highlevel import AnyReader
 
     bag_dir = _truncated_copy(tmp_path, cut)
@@ -339,6 +339,7 @@ def test_truncated_bag_reads_complete_chunks_and_repairs(tmp_path, cut, expected
     assert scan_mcap(bag_dir / "killed_0.mcap").complete
     again = repair_bag(bag_dir)
     assert not again.repaired
+    assert validate_bag(bag_dir) == {"/goal": expected}
 
 
 def test_cli_bag_info_and_bag_repair(tmp_path, sample_bag, capsys):

@@ -136,7 +136,7 @@ SUPERVISOR = ["-m", "swimmer_sim.supervisor", "--no-steer", "--real-time-factor"
 # ----------------------------------------------------------------------------- signals
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
 def test_signal_mid_run_leaves_complete_bag_and_no_strays(launch, tmp_path, recorder_status,
-                                                          sig):
+                                                          sig, validate_bag):
     bag = tmp_path / "bag"
     run = launch([*SUPERVISOR, "--out", str(bag), "--log-dir", str(tmp_path / "logs")])
     run.wait_output(r"running recorder .* sim_node", 90.0)
@@ -150,9 +150,10 @@ def test_signal_mid_run_leaves_complete_bag_and_no_strays(launch, tmp_path, reco
     assert_no_strays(run.tag)
     recorder_log = (tmp_path / "logs" / "recorder.log").read_text()
     assert "recorder: wrote" in recorder_log
+    validate_bag(bag)
 
 
-def test_double_ctrl_c_still_leaves_complete_bag(launch, tmp_path, recorder_status):
+def test_double_ctrl_c_still_leaves_complete_bag(launch, tmp_path, recorder_status, validate_bag):
     """A second Ctrl-C hurries the stop; the recorder still finishes its bag."""
     bag = tmp_path / "bag"
     run = launch([*SUPERVISOR, "--out", str(bag), "--log-dir", str(tmp_path / "logs")])
@@ -166,9 +167,10 @@ def test_double_ctrl_c_still_leaves_complete_bag(launch, tmp_path, recorder_stat
     assert time.monotonic() - started < 15.0
     assert_complete_bag(bag)
     assert_no_strays(run.tag)
+    validate_bag(bag)
 
 
-def test_sigint_while_starting_leaves_complete_bag(launch, tmp_path):
+def test_sigint_while_starting_leaves_complete_bag(launch, tmp_path, validate_bag):
     """Ctrl-C right after start: the recorder is let open its bag, then closed."""
     bag = tmp_path / "bag"
     run = launch([*SUPERVISOR, "--out", str(bag), "--log-dir", str(tmp_path / "logs")])
@@ -179,9 +181,10 @@ def test_sigint_while_starting_leaves_complete_bag(launch, tmp_path):
     assert code == 130, run.output()
     assert_complete_bag(bag, topics=())
     assert_no_strays(run.tag)
+    validate_bag(bag)
 
 
-def test_sigkill_of_supervisor_leaves_no_strays(launch, tmp_path, recorder_status):
+def test_sigkill_of_supervisor_leaves_no_strays(launch, tmp_path, recorder_status, validate_bag):
     """Even SIGKILL of the supervisor: the nodes get SIGTERM from the kernel
     (PR_SET_PDEATHSIG), and the recorder still finishes its bag."""
     bag = tmp_path / "bag"
@@ -192,6 +195,7 @@ def test_sigkill_of_supervisor_leaves_no_strays(launch, tmp_path, recorder_statu
     assert run.wait(10.0) == -signal.SIGKILL
     assert_no_strays(run.tag, timeout=30.0)
     assert_complete_bag(bag, topics=("/odom",))
+    validate_bag(bag)
 
 
 # ----------------------------------------------------------------------------- in-process
@@ -204,7 +208,7 @@ def supervisor(tmp_path, ros_env):
         sup.stop()
 
 
-def test_stop_order_recorder_last(supervisor, tmp_path, monkeypatch, recorder_status):
+def test_stop_order_recorder_last(supervisor, tmp_path, monkeypatch, recorder_status, validate_bag):
     bag = tmp_path / "bag"
     supervisor.start(sv.recorder(bag, status_period=0.2))
     supervisor.start(sv.sim_node(sv.config_file("synovial"), drive_frequency=1.0,
@@ -227,6 +231,7 @@ def test_stop_order_recorder_last(supervisor, tmp_path, monkeypatch, recorder_st
     check_recorder_exit(codes["recorder"], supervisor.get("recorder").log_text())
     assert_complete_bag(bag)
     assert supervisor.stop() == codes                     # idempotent
+    validate_bag(bag)
 
 
 def test_straggler_is_killed_within_bounds(supervisor):
@@ -259,7 +264,7 @@ def test_ros_args_keep_doubles_doubles():
 
 
 # ----------------------------------------------------------------------------- the demo
-def test_demo_end_to_end_short(launch, tmp_path):
+def test_demo_end_to_end_short(launch, tmp_path, validate_bag):
     bag = tmp_path / "demo"
     run = launch(["-m", "swimmer_sim.demo", "--goal", "0.15,-0.15", "--real-time-factor",
                   "40", "--duration", "60", "--out", str(bag)], name="demo")
@@ -274,9 +279,10 @@ def test_demo_end_to_end_short(launch, tmp_path):
     assert (bag / "logs" / "sim_node.log").exists()
     assert_complete_bag(bag)
     assert_no_strays(run.tag)
+    validate_bag(bag)
 
 
-def test_demo_ctrl_c_leaves_complete_bag(launch, tmp_path, recorder_status):
+def test_demo_ctrl_c_leaves_complete_bag(launch, tmp_path, recorder_status, validate_bag):
     bag = tmp_path / "demo"
     run = launch(["-m", "swimmer_sim.demo", "--no-map", "--real-time-factor", "5",
                   "--out", str(bag)], name="demo")
@@ -289,3 +295,4 @@ def test_demo_ctrl_c_leaves_complete_bag(launch, tmp_path, recorder_status):
     assert "interrupted" in out and "Topic information:" in out
     assert_complete_bag(bag)
     assert_no_strays(run.tag)
+    validate_bag(bag)

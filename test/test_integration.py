@@ -240,6 +240,16 @@ class SwimmerRun:
         assert found, self._last_pause
         return float(found.group(1))
 
+    def reset(self) -> float:
+        """Reset sim_node to rest, phase 0; the simulation time at which it did."""
+        from std_srvs.srv import Trigger
+
+        response = self.call(Trigger, "/reset", Trigger.Request())
+        assert response.success, response.message
+        found = re.search(r"at t = ([-+0-9.eE]+) s", response.message)
+        assert found, response.message
+        return float(found.group(1))
+
     def requested_frequency(self) -> float:
         """The frequency sim_node requested last, as its pause service says when asked to
         pause again (call it while paused: otherwise this pauses it)."""
@@ -342,11 +352,17 @@ def read(bag, topic):
 # ------------------------------------------------------------------------------------------ 1
 @prints_bag_summary_on_failure
 def test_steady_frequency_matches_offline_orbit(swimmer, validate_bag):
-    """Scenario 1: at a constant frequency every cycle after the first two in the bag has the
-    offline orbit's net displacement; the bag's analysis predicts the same (from the sim_node
-    parameters the recorder stored). At real_time_factor 100: a cycle takes 10 ms of wall
-    time. (At 0, as fast as possible, sim_node publishes thousands of cycles per second, more
-    than its keep-last history of 100 lets a busy recorder take without loss.)"""
+    """Scenario 1: at a constant frequency, from rest, every cycle after the first two in the
+    bag has the offline orbit's net displacement; the bag's analysis predicts the same (from
+    the sim_node parameters the recorder stored). At real_time_factor 100: a cycle takes 10 ms
+    of wall time. (At 0, as fast as possible, sim_node publishes thousands of cycles per
+    second, more than its keep-last history of 100 lets a busy recorder take without loss.)
+
+    The recorder's status shows its reader matched with sim_node's /cycle writer, but not the
+    writer matched with the reader: when the two participants discover each other late that
+    side can follow much later (seen: the first three cycles missing from the bag). A cycle in
+    the bag shows it; then sim_node is reset to rest at a known simulation time, and the
+    scenario's cycles are those from the reset on."""
     from rosbags.highlevel import AnyReader
 
     from swimmer_sim.analysis.bag_analysis import analyze_bag
@@ -356,8 +372,15 @@ def test_steady_frequency_matches_offline_orbit(swimmer, validate_bag):
     f = 1.0
     swimmer.start(sim=dict(drive_frequency=0.0, real_time_factor=100.0, publish_rate=2.0),
                   topics=["cycle", "drive_frequency", "/clock"])
-    swimmer.command(f)         # start() waited until the recorder matched sim_node's /cycle
-    swimmer.wait_recorded({"/cycle": 12}, timeout=60.0)
+    swimmer.command(f)
+    swimmer.wait_recorded({"/cycle": 1}, timeout=60.0)
+    swimmer.pause()
+    t_reset = swimmer.reset()
+    swimmer.pause(False)
+    swimmer.wait_for_bag(
+        lambda bag: sum(stamp(m.message.header.stamp) >= t_reset - 1e-6
+                        for m in bag.messages(["/cycle"])) >= 12,
+        60.0, "12 cycles after the reset in the bag")
     swimmer.pause()
     swimmer.stop()
 
@@ -365,8 +388,9 @@ def test_steady_frequency_matches_offline_orbit(swimmer, validate_bag):
     assert net < 0                                # 1 Hz is above the flip: backward
     with open_bag(swimmer.bag) as bag:
         assert bag.complete
-        cycles = cycle_table(bag)
-    assert cycles.size >= 12
+        recorded = cycle_table(bag)
+    cycles = recorded[recorded["start"] >= t_reset - 1e-6]   # t_reset: 9 digits
+    assert cycles.size >= 12 and cycles["start"][0] == pytest.approx(t_reset, abs=1e-6)
     np.testing.assert_allclose(cycles["period"], 1.0 / f, rtol=1e-12)
     np.testing.assert_allclose(np.diff(cycles["start"]), 1.0 / f, rtol=1e-9)
     np.testing.assert_allclose(cycles["displacement"][2:], net, rtol=1e-6)
@@ -379,9 +403,9 @@ def test_steady_frequency_matches_offline_orbit(swimmer, validate_bag):
     with AnyReader([swimmer.bag]) as reader:
         conns = [c for c in reader.connections if c.topic == "/cycle"]
         got = [reader.deserialize(raw, c.msgtype) for c, _, raw in reader.messages(conns)]
-    assert len(got) == cycles.size
-    assert [c.vector.x for c in got] == list(cycles["displacement"])
-    assert [c.vector.y for c in got] == list(cycles["period"])
+    assert len(got) == recorded.size
+    assert [c.vector.x for c in got] == list(recorded["displacement"])
+    assert [c.vector.y for c in got] == list(recorded["period"])
     validate_bag(swimmer.bag)
 
 

@@ -34,7 +34,9 @@ Status: ``recorder_status`` (relative name; diagnostic_msgs/DiagnosticStatus, re
 transient-local, depth 1, so a late subscriber gets the latest at once) tells other nodes what
 is being recorded, without reading logs. The graph lists a publisher before the DDS reader of a
 subscription is matched with its writer, and what the writer sends in between is lost for the
-bag; a scenario waits for ``matched_publishers`` instead. It is published at start, whenever a
+bag; a scenario waits for ``matched_publishers`` instead. That is the reader's side of each
+match: the writer's side follows, and shows in the publisher's own matched-subscription count
+or in a first message recorded. It is published at start, whenever a
 topic's subscription, its publishers in the graph or its matched publishers change (the
 subscription's ``matched`` event), and every ``status_period`` (then with current counts).
 

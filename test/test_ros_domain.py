@@ -90,9 +90,12 @@ def test_exhaustion_raises_a_clear_error(tmp_path):
 
 
 def test_scan_starts_at_a_seeded_offset(tmp_path):
-    starts = {allocate_domain_id(tmp_path / str(seed), seed=seed).domain_id
-              for seed in range(20)}
-    assert len(starts) > 10                    # not all runs contend for id 1
+    leases = [allocate_domain_id(tmp_path / str(seed), seed=seed) for seed in range(20)]
+    try:
+        assert len({lease.domain_id for lease in leases}) > 10   # not all start at id 1
+    finally:
+        for lease in leases:
+            lease.release()
 
 
 def test_default_lock_dir_is_per_user(monkeypatch, tmp_path):

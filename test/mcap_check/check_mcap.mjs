@@ -26,7 +26,6 @@ import { crc32 } from "@foxglove/crc";
 import { parse as parseMessageDefinition } from "@foxglove/rosmsg";
 import { MessageReader } from "@foxglove/rosmsg2-serialization";
 import { McapIndexedReader, McapStreamReader } from "@mcap/core";
-import { loadDecompressHandlers } from "@mcap/support";
 import { readFile } from "node:fs/promises";
 
 class BagProblem extends Error {}
@@ -120,12 +119,32 @@ function streamPass(bytes, decompressHandlers) {
   return seen;
 }
 
+// @mcap/support (zstd, lz4, bz2 in WebAssembly) costs most of a run's time to import and load,
+// and most bags are uncompressed: it is loaded for the first file that needs it.
+let supportHandlers;
+
+async function decompressHandlersLoaded() {
+  if (supportHandlers === undefined) {
+    const { loadDecompressHandlers } = await import("@mcap/support");
+    supportHandlers = await loadDecompressHandlers();
+  }
+  return supportHandlers;
+}
+
 async function checkFile(file) {
   const bytes = new Uint8Array(await readFile(file));
-  const decompressHandlers = await loadDecompressHandlers();
+  let decompressHandlers = supportHandlers ?? {};
   let seen;
   try {
-    seen = streamPass(bytes, decompressHandlers);
+    try {
+      seen = streamPass(bytes, decompressHandlers);
+    } catch (error) {
+      if (!/Unsupported compression/.test(error.message) || supportHandlers !== undefined) {
+        throw error;
+      }
+      decompressHandlers = await decompressHandlersLoaded();
+      seen = streamPass(bytes, decompressHandlers);
+    }
   } catch (error) {
     throw new BagProblem(`streaming read: ${error.message}`);
   }

@@ -38,7 +38,8 @@ bag; a scenario waits for ``matched_publishers`` instead. That is the reader's s
 match: the writer's side follows, and shows in the publisher's own matched-subscription count
 or in a first message recorded. It is published at start, whenever a
 topic's subscription, its publishers in the graph or its matched publishers change (the
-subscription's ``matched`` event), and every ``status_period`` (then with current counts).
+subscription's ``matched`` event), when a topic's first message is recorded, and every
+``status_period`` (then with current counts).
 
 - ``name``: the node's fully qualified name; ``hardware_id``: empty.
 - ``level`` / ``message``: OK / ``recording`` when every wanted topic that has publishers in the
@@ -385,6 +386,8 @@ class Recorder(Node):
         source = info.get("source_timestamp") if isinstance(info, dict) else None
         sequence = info.get("publication_sequence_number") if isinstance(info, dict) else None
         self.writer.write(topic, data, now, source, sequence)
+        if self.writer.topics[topic].message_count == 1:
+            self._status_changed()
 
     # -- status ---------------------------------------------------------------------------------
 
@@ -426,12 +429,15 @@ class Recorder(Node):
         self._status_key = self._matching_key()
 
     def _matching_key(self):
+        recorded = self.writer.topics
         return tuple((topic, s.type_name, s.reliability, s.publishers, s.matched_publishers,
-                      s.error) for topic, s in self._state.items())
+                      s.error, topic in recorded and recorded[topic].message_count > 0)
+                     for topic, s in self._state.items())
 
     def _status_changed(self) -> None:
-        """Publish the status if what it says about subscriptions and matches changed; the
-        message counts alone wait for the timer (they change with every message)."""
+        """Publish the status if what it says about subscriptions, matches or whether a topic
+        has messages changed; the message counts themselves wait for the timer (they change
+        with every message)."""
         if self._status_key != self._matching_key():
             self.publish_status()
 

@@ -251,6 +251,31 @@ def _text(message) -> str:
     return message() if callable(message) else message
 
 
+def recorded_counts(bag_dir) -> dict[str, int]:
+    """Messages per topic in the flushed chunks of a bag being written ({} before the first
+    chunk; the project's reader scans an unfinished file)."""
+    from swimmer_sim.recording.reader import open_bag
+
+    bag_dir = Path(bag_dir)
+    if not any(bag_dir.glob("*.mcap")):
+        return {}
+    try:
+        with open_bag(bag_dir) as bag:
+            return {name: topic.message_count for name, topic in bag.topics.items()}
+    except (OSError, ValueError):        # a chunk being written
+        return {}
+
+
+def wait_bag_recorded(bag_dir, messages: dict[str, int], timeout, procs=()):
+    """Until the recorder's flushed chunks in ``bag_dir`` hold at least ``messages`` (per
+    topic): what a recorded message shows is both ends of its match (bounded; a process of
+    ``procs`` that exits fails the wait at once)."""
+    wait_for_nodes(procs, lambda: all(recorded_counts(bag_dir).get(topic, 0) >= n
+                                      for topic, n in messages.items()),
+                   timeout, interval=0.1,
+                   message=lambda: f"{messages} in {bag_dir} (has {recorded_counts(bag_dir)})")
+
+
 @pytest.fixture(scope="session")
 def warm_kernels():
     """Compile (or load from cache) the stepper's kernels before any node subprocess starts,

@@ -19,7 +19,7 @@ import uuid
 from pathlib import Path
 
 import pytest
-from conftest import wait_for
+from conftest import wait_bag_recorded, wait_for
 from test_integration import check_recorder_exit
 
 from swimmer_sim import supervisor as sv
@@ -135,13 +135,13 @@ SUPERVISOR = ["-m", "swimmer_sim.supervisor", "--no-steer", "--real-time-factor"
 
 # ----------------------------------------------------------------------------- signals
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
-def test_signal_mid_run_leaves_complete_bag_and_no_strays(launch, tmp_path, recorder_status,
-                                                          sig, validate_bag):
+def test_signal_mid_run_leaves_complete_bag_and_no_strays(launch, tmp_path, sig,
+                                                          validate_bag):
     bag = tmp_path / "bag"
     run = launch([*SUPERVISOR, "--out", str(bag), "--log-dir", str(tmp_path / "logs")])
     run.wait_output(r"running recorder .* sim_node", 90.0)
     # mid-run: sim_node's states are flowing into the bag
-    recorder_status().wait_recorded({"/odom": 1, "/clock": 1}, 30.0, [run.proc])
+    wait_bag_recorded(bag, {"/odom": 1, "/clock": 1}, 30.0, [run.proc])
     run.proc.send_signal(sig)
     code = run.wait(60.0)
     assert code == 130, run.output()
@@ -153,12 +153,12 @@ def test_signal_mid_run_leaves_complete_bag_and_no_strays(launch, tmp_path, reco
     validate_bag(bag)
 
 
-def test_double_ctrl_c_still_leaves_complete_bag(launch, tmp_path, recorder_status, validate_bag):
+def test_double_ctrl_c_still_leaves_complete_bag(launch, tmp_path, validate_bag):
     """A second Ctrl-C hurries the stop; the recorder still finishes its bag."""
     bag = tmp_path / "bag"
     run = launch([*SUPERVISOR, "--out", str(bag), "--log-dir", str(tmp_path / "logs")])
     run.wait_output(r"running recorder .* sim_node", 90.0)
-    recorder_status().wait_recorded({"/odom": 1, "/clock": 1}, 30.0, [run.proc])
+    wait_bag_recorded(bag, {"/odom": 1, "/clock": 1}, 30.0, [run.proc])
     run.proc.send_signal(signal.SIGINT)
     time.sleep(0.05)           # the scenario: a second Ctrl-C while the first one is handled
     run.proc.send_signal(signal.SIGINT)
@@ -184,13 +184,13 @@ def test_sigint_while_starting_leaves_complete_bag(launch, tmp_path, validate_ba
     validate_bag(bag)
 
 
-def test_sigkill_of_supervisor_leaves_no_strays(launch, tmp_path, recorder_status, validate_bag):
+def test_sigkill_of_supervisor_leaves_no_strays(launch, tmp_path, validate_bag):
     """Even SIGKILL of the supervisor: the nodes get SIGTERM from the kernel
     (PR_SET_PDEATHSIG), and the recorder still finishes its bag."""
     bag = tmp_path / "bag"
     run = launch([*SUPERVISOR, "--out", str(bag), "--log-dir", str(tmp_path / "logs")])
     run.wait_output(r"running recorder .* sim_node", 90.0)
-    recorder_status().wait_recorded({"/odom": 1}, 30.0, [run.proc])
+    wait_bag_recorded(bag, {"/odom": 1}, 30.0, [run.proc])
     run.proc.kill()
     assert run.wait(10.0) == -signal.SIGKILL
     assert_no_strays(run.tag, timeout=30.0)
@@ -208,13 +208,13 @@ def supervisor(tmp_path, ros_env):
         sup.stop()
 
 
-def test_stop_order_recorder_last(supervisor, tmp_path, monkeypatch, recorder_status, validate_bag):
+def test_stop_order_recorder_last(supervisor, tmp_path, monkeypatch, validate_bag):
     bag = tmp_path / "bag"
-    supervisor.start(sv.recorder(bag, status_period=0.2))
+    supervisor.start(sv.recorder(bag))
     supervisor.start(sv.sim_node(sv.config_file("synovial"), drive_frequency=1.0,
                                  real_time_factor=20.0, publish_rate=10.0))
-    recorder_status().wait_recorded({"/odom": 1, "/clock": 1}, 30.0,
-                                    [p.popen for p in supervisor.processes])
+    wait_bag_recorded(bag, {"/odom": 1, "/clock": 1}, 30.0,
+                      [p.popen for p in supervisor.processes])
     order = []
     original = sv.ManagedProcess.signal
 
@@ -282,12 +282,12 @@ def test_demo_end_to_end_short(launch, tmp_path, validate_bag):
     validate_bag(bag)
 
 
-def test_demo_ctrl_c_leaves_complete_bag(launch, tmp_path, recorder_status, validate_bag):
+def test_demo_ctrl_c_leaves_complete_bag(launch, tmp_path, validate_bag):
     bag = tmp_path / "demo"
     run = launch(["-m", "swimmer_sim.demo", "--no-map", "--real-time-factor", "5",
                   "--out", str(bag)], name="demo")
     run.wait_output(r"goal 1/2", 90.0)
-    recorder_status().wait_recorded({"/odom": 1, "/clock": 1}, 30.0, [run.proc])
+    wait_bag_recorded(bag, {"/odom": 1, "/clock": 1}, 30.0, [run.proc])
     run.proc.send_signal(signal.SIGINT)
     code = run.wait(60.0)
     out = run.output()

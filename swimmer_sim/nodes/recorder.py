@@ -36,10 +36,10 @@ is being recorded, without reading logs. The graph lists a publisher before the 
 subscription is matched with its writer, and what the writer sends in between is lost for the
 bag; a scenario waits for ``matched_publishers`` instead. That is the reader's side of each
 match: the writer's side follows, and shows in the publisher's own matched-subscription count
-or in a first message recorded. It is published at start, whenever a
-topic's subscription, its publishers in the graph or its matched publishers change (the
-subscription's ``matched`` event), when a topic's first message is recorded, and every
-``status_period`` (then with current counts).
+or in a first message recorded. It is published at start, whenever a topic's subscription, its
+publishers in the graph or its matched publishers change (the subscription's ``matched``
+event), when a topic's first message is recorded, and every ``status_period`` (then with
+current counts).
 
 - ``name``: the node's fully qualified name; ``hardware_id``: empty.
 - ``level`` / ``message``: OK / ``recording`` when every wanted topic that has publishers in the

@@ -2,9 +2,12 @@
 
 Every test starts ``recorder``, ``sim_node`` (and ``steer_node`` for steering) through
 :class:`swimmer_sim.supervisor.Supervisor` (subprocesses of the venv's console scripts, in the
-isolated ROS domain of conftest: unique ROS_DOMAIN_ID, LOCALHOST discovery), drives the
-scenario from an in-process rclpy node, stops everything (the recorder last, with SIGINT),
-then reads the bag with the project's reader (and rosbags) and asserts on what is in it:
+isolated ROS domain of conftest: a leased ROS_DOMAIN_ID, LOCALHOST discovery), waits until
+the scenario's publishers and subscriptions are matched on both ends (this node's writers'
+matched subscriptions, the recorder's ``recorder_status``; a recorded message where only the
+other node sees its side), drives the scenario from an in-process rclpy node, stops everything
+(the recorder last, with SIGINT), then reads the bag with the project's reader (and rosbags)
+and the MCAP checker of conftest, and asserts on what is in it:
 
 1. a steady frequency: the per-cycle displacement matches the offline periodic orbit;
 2. a frequency switch across the flip point reverses the direction within two cycles;

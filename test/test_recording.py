@@ -462,6 +462,22 @@ def test_mcap_checker_accepts_the_writers_bags(tmp_path, validate_bag, compressi
     assert counts == expected
 
 
+def test_mcap_checker_without_node_fails_under_ci_and_skips_otherwise(monkeypatch):
+    """No node/npm on the PATH: under CI=true the bag checks fail, saying how to install them;
+    elsewhere they skip, with that reason alone."""
+    import conftest
+
+    monkeypatch.setattr(conftest.shutil, "which", lambda name: None)
+    checker = conftest.McapChecker()
+    monkeypatch.setenv("CI", "true")
+    with pytest.raises(pytest.fail.Exception, match=r"CI=true: .*apt-get install nodejs npm"):
+        checker.check([])
+    monkeypatch.delenv("CI")
+    with pytest.raises(pytest.skip.Exception) as skipped:
+        checker.check([])
+    assert skipped.value.msg == f"node or npm not found: {conftest.NODE_MISSING}"
+
+
 def _broken(data: bytes, how: str) -> bytes:
     """``data`` (a complete sample bag) damaged in one way."""
     out = bytearray(data)

@@ -19,7 +19,7 @@ import uuid
 from pathlib import Path
 
 import pytest
-from conftest import wait_for
+from conftest import wait_bag_recorded, wait_for
 from test_integration import check_recorder_exit
 
 from swimmer_sim import supervisor as sv
@@ -135,14 +135,13 @@ SUPERVISOR = ["-m", "swimmer_sim.supervisor", "--no-steer", "--real-time-factor"
 
 # ----------------------------------------------------------------------------- signals
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
-def test_signal_mid_run_leaves_complete_bag_and_no_strays(launch, tmp_path, sig):
+def test_signal_mid_run_leaves_complete_bag_and_no_strays(launch, tmp_path, sig,
+                                                          validate_bag):
     bag = tmp_path / "bag"
     run = launch([*SUPERVISOR, "--out", str(bag), "--log-dir", str(tmp_path / "logs")])
     run.wait_output(r"running recorder .* sim_node", 90.0)
-    wait_for(lambda: (tmp_path / "logs" / "sim_node.log").exists()
-             and "subscribed to /odom" in (tmp_path / "logs" / "recorder.log").read_text(),
-             30.0, interval=0.1, message="the recorder to subscribe to /odom")
-    time.sleep(1.0)
+    # mid-run: sim_node's states are flowing into the bag
+    wait_bag_recorded(bag, {"/odom": 1, "/clock": 1}, 30.0, [run.proc])
     run.proc.send_signal(sig)
     code = run.wait(60.0)
     assert code == 130, run.output()
@@ -151,26 +150,27 @@ def test_signal_mid_run_leaves_complete_bag_and_no_strays(launch, tmp_path, sig)
     assert_no_strays(run.tag)
     recorder_log = (tmp_path / "logs" / "recorder.log").read_text()
     assert "recorder: wrote" in recorder_log
+    validate_bag(bag)
 
 
-def test_double_ctrl_c_still_leaves_complete_bag(launch, tmp_path):
+def test_double_ctrl_c_still_leaves_complete_bag(launch, tmp_path, validate_bag):
     """A second Ctrl-C hurries the stop; the recorder still finishes its bag."""
     bag = tmp_path / "bag"
     run = launch([*SUPERVISOR, "--out", str(bag), "--log-dir", str(tmp_path / "logs")])
     run.wait_output(r"running recorder .* sim_node", 90.0)
-    wait_for(lambda: "subscribed to /odom" in (tmp_path / "logs" / "recorder.log").read_text(),
-             30.0, interval=0.1, message="the recorder to subscribe to /odom")
+    wait_bag_recorded(bag, {"/odom": 1, "/clock": 1}, 30.0, [run.proc])
     run.proc.send_signal(signal.SIGINT)
-    time.sleep(0.05)
+    time.sleep(0.05)           # the scenario: a second Ctrl-C while the first one is handled
     run.proc.send_signal(signal.SIGINT)
     started = time.monotonic()
     assert run.wait(30.0) == 130, run.output()
     assert time.monotonic() - started < 15.0
     assert_complete_bag(bag)
     assert_no_strays(run.tag)
+    validate_bag(bag)
 
 
-def test_sigint_while_starting_leaves_complete_bag(launch, tmp_path):
+def test_sigint_while_starting_leaves_complete_bag(launch, tmp_path, validate_bag):
     """Ctrl-C right after start: the recorder is let open its bag, then closed."""
     bag = tmp_path / "bag"
     run = launch([*SUPERVISOR, "--out", str(bag), "--log-dir", str(tmp_path / "logs")])
@@ -181,21 +181,21 @@ def test_sigint_while_starting_leaves_complete_bag(launch, tmp_path):
     assert code == 130, run.output()
     assert_complete_bag(bag, topics=())
     assert_no_strays(run.tag)
+    validate_bag(bag)
 
 
-def test_sigkill_of_supervisor_leaves_no_strays(launch, tmp_path):
+def test_sigkill_of_supervisor_leaves_no_strays(launch, tmp_path, validate_bag):
     """Even SIGKILL of the supervisor: the nodes get SIGTERM from the kernel
     (PR_SET_PDEATHSIG), and the recorder still finishes its bag."""
     bag = tmp_path / "bag"
     run = launch([*SUPERVISOR, "--out", str(bag), "--log-dir", str(tmp_path / "logs")])
     run.wait_output(r"running recorder .* sim_node", 90.0)
-    wait_for(lambda: "subscribed to /odom" in (tmp_path / "logs" / "recorder.log").read_text(),
-             30.0, interval=0.1, message="the recorder to subscribe to /odom")
-    time.sleep(0.5)
+    wait_bag_recorded(bag, {"/odom": 1}, 30.0, [run.proc])
     run.proc.kill()
     assert run.wait(10.0) == -signal.SIGKILL
     assert_no_strays(run.tag, timeout=30.0)
     assert_complete_bag(bag, topics=("/odom",))
+    validate_bag(bag)
 
 
 # ----------------------------------------------------------------------------- in-process
@@ -208,13 +208,13 @@ def supervisor(tmp_path, ros_env):
         sup.stop()
 
 
-def test_stop_order_recorder_last(supervisor, tmp_path, monkeypatch):
+def test_stop_order_recorder_last(supervisor, tmp_path, monkeypatch, validate_bag):
     bag = tmp_path / "bag"
     supervisor.start(sv.recorder(bag))
     supervisor.start(sv.sim_node(sv.config_file("synovial"), drive_frequency=1.0,
                                  real_time_factor=20.0, publish_rate=10.0))
-    wait_for(lambda: "subscribed to /odom" in supervisor.get("recorder").log_text(), 30.0,
-             interval=0.1, message="the recorder to subscribe to /odom")
+    wait_bag_recorded(bag, {"/odom": 1, "/clock": 1}, 30.0,
+                      [p.popen for p in supervisor.processes])
     order = []
     original = sv.ManagedProcess.signal
 
@@ -231,6 +231,7 @@ def test_stop_order_recorder_last(supervisor, tmp_path, monkeypatch):
     check_recorder_exit(codes["recorder"], supervisor.get("recorder").log_text())
     assert_complete_bag(bag)
     assert supervisor.stop() == codes                     # idempotent
+    validate_bag(bag)
 
 
 def test_straggler_is_killed_within_bounds(supervisor):
@@ -263,7 +264,7 @@ def test_ros_args_keep_doubles_doubles():
 
 
 # ----------------------------------------------------------------------------- the demo
-def test_demo_end_to_end_short(launch, tmp_path):
+def test_demo_end_to_end_short(launch, tmp_path, validate_bag):
     bag = tmp_path / "demo"
     run = launch(["-m", "swimmer_sim.demo", "--goal", "0.15,-0.15", "--real-time-factor",
                   "40", "--duration", "60", "--out", str(bag)], name="demo")
@@ -278,14 +279,15 @@ def test_demo_end_to_end_short(launch, tmp_path):
     assert (bag / "logs" / "sim_node.log").exists()
     assert_complete_bag(bag)
     assert_no_strays(run.tag)
+    validate_bag(bag)
 
 
-def test_demo_ctrl_c_leaves_complete_bag(launch, tmp_path):
+def test_demo_ctrl_c_leaves_complete_bag(launch, tmp_path, validate_bag):
     bag = tmp_path / "demo"
     run = launch(["-m", "swimmer_sim.demo", "--no-map", "--real-time-factor", "5",
                   "--out", str(bag)], name="demo")
     run.wait_output(r"goal 1/2", 90.0)
-    time.sleep(1.0)
+    wait_bag_recorded(bag, {"/odom": 1, "/clock": 1}, 30.0, [run.proc])
     run.proc.send_signal(signal.SIGINT)
     code = run.wait(60.0)
     out = run.output()
@@ -293,3 +295,4 @@ def test_demo_ctrl_c_leaves_complete_bag(launch, tmp_path):
     assert "interrupted" in out and "Topic information:" in out
     assert_complete_bag(bag)
     assert_no_strays(run.tag)
+    validate_bag(bag)

@@ -46,8 +46,9 @@ $(MCAP_CHECK_STAMP): $(MCAP_CHECK)/package.json $(MCAP_CHECK)/package-lock.json
 	cd $(MCAP_CHECK) && $(NPM) ci --no-audit --no-fund --loglevel=error
 	touch $@
 
+# One core: every ratio is per core, against a baseline measured in the same run.
 bench: $(STAMP)
-	$(PY) bench/run_all.py $(ARGS)
+	NUMBA_NUM_THREADS=1 $(PY) bench/run_all.py $(ARGS)
 
 lint: $(STAMP)
 	$(PY) -m ruff check swimmer_sim test bench setup.py

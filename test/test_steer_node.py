@@ -434,7 +434,7 @@ def test_command_in_force_reaches_a_late_subscriber(rclpy_context):
                                  reliable)
         odom_pub = node.create_publisher(Odometry, "odom", 100)
         wait_for(lambda: (odom_pub.get_subscription_count() > 0
-                          and steer._command_pub.get_subscription_count() > 0), 10.0,
+                          and steer.commands.publisher.get_subscription_count() > 0), 10.0,
                  spin=spin, message="steer_node matched with the probe")
         odom = Odometry()
         for k in range(20):                  # at rest at x = 0 for 0.2 s of simulation

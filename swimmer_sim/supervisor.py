@@ -219,9 +219,9 @@ def fleet_steer_node(fleet, *, goals: Mapping | None = None, namespace=None,
 
 def fleet_topics(names, frequency_topic: str = FIELD_TOPIC) -> list[str]:
     """The topics of a fleet (swimmer ``names``): the shared frequency, ``fleet_status``,
-    ``/clock`` and every swimmer's ``odom``, ``joint_states``, ``cycle`` and ``goal`` (relative
-    to the recorder's namespace, like the nodes')."""
-    topics = [frequency_topic, "fleet_status", "/clock"]
+    ``fleet_markers``, ``/clock`` and every swimmer's ``odom``, ``joint_states``, ``cycle`` and
+    ``goal`` (relative to the recorder's namespace, like the nodes')."""
+    topics = [frequency_topic, "fleet_status", "fleet_markers", "/clock"]
     for swimmer in names:
         topics += [f"{swimmer}/{t}" for t in ("odom", "joint_states", "cycle", "goal")]
     return topics

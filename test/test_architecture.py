@@ -17,6 +17,7 @@ ALLOWED = {
     "physics": set(),
     "config": {"physics"},
     "fleet": {"physics", "config"},
+    "visuals": {"physics", "config", "fleet"},
     "control": {"physics", "config", "fleet"},
     "sweeps": {"physics", "config"},
     "recording": set(),

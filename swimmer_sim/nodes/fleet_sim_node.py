@@ -23,6 +23,10 @@ Topics
   ``<name>/odom``): exactly sim_node's messages (relative names: in the node's namespace).
   At a common boundary every swimmer's cycle summary is published before the state samples.
 - ``/clock`` (rosgraph_msgs/Clock) once per state sample when ``publish_clock``.
+- ``fleet_markers`` (visualization_msgs/MarkerArray; reliable, depth 10): every swimmer's two
+  bodies as spheres in frame ``world``, one lane along y per swimmer, at most ``marker_rate``
+  arrays per wall-clock second, each drawing one published state sample (its stamp);
+  :mod:`swimmer_sim.nodes.fleet_markers`.
 
 Services: ``reset`` (std_srvs/Trigger: every swimmer back to rest at x = 0, phase 0) and
 ``pause`` (std_srvs/SetBool), as sim_node's.
@@ -31,12 +35,13 @@ Parameters
 ----------
 ``fleet_file`` (string, required; start-up only), ``frequency_topic`` (string; start-up only),
 and sim_node's ``max_frequency``, ``drive_frequency``, ``publish_rate``, ``real_time_factor``,
-``publish_clock`` (the same meaning, ranges and run-time behaviour). A bad fleet file stops
-the node with exit status 2 and one line naming the file's field.
+``publish_clock`` (the same meaning, ranges and run-time behaviour), ``marker_rate`` (Hz of
+wall time, default 10, 0 = no markers) and ``lane_spacing`` (m, default 0.5), both run-time. A
+bad fleet file stops the node with exit status 2 and one line naming the file's field.
 
 Hooks: :attr:`FleetSimNode.swimmers` (name, config, publishers of each swimmer) and
 :meth:`FleetSimNode.on_states` (called with every batch of state samples, after they are
-published) are where visualisations (markers, a world frame) attach.
+published; it feeds :attr:`FleetSimNode.markers`) are where visualisations attach.
 """
 
 from __future__ import annotations
@@ -51,6 +56,7 @@ import numpy as np
 from ..config import ParameterError, ParamSpec
 from ..fleet import FleetFileError, load_fleet
 from ..lockstep import FleetStepper
+from .fleet_markers import MARKER_PARAMETERS, FleetMarkers
 from .raw_cdr import RawTemplate, field_setter, item_setter
 from .running import run_node
 from .sim_node import NODE_PARAMETERS
@@ -74,7 +80,7 @@ FLEET_PARAMETERS: tuple[ParamSpec, ...] = (
 )
 
 _RUNTIME = ("drive_frequency", "publish_rate", "real_time_factor", "publish_clock",
-            "max_frequency")
+            "max_frequency", "marker_rate", "lane_spacing")
 
 
 def load_fleet_parameter(values):
@@ -144,7 +150,8 @@ class FleetSimNode:
         from std_srvs.srv import SetBool, Trigger
 
         node = self.node
-        self.parameters = NodeParameters(node, (*FLEET_PARAMETERS, *NODE_PARAMETERS))
+        self.parameters = NodeParameters(node, (*FLEET_PARAMETERS, *NODE_PARAMETERS,
+                                                *MARKER_PARAMETERS))
         self._values = values = self.parameters.values
         self.fleet = load_fleet_parameter(values)
         self.stepper = FleetStepper([s.config for s in self.fleet.swimmers],
@@ -197,6 +204,8 @@ class FleetSimNode:
         self._clock_type, self._clock_qos = ClockMsg, clock_qos
         self._clock_pub = None
         self._update_clock_publisher()
+        self.markers = FleetMarkers(node, self.fleet, rate=values["marker_rate"],
+                                    lane_spacing=values["lane_spacing"])
         self.frequency_topic = values["frequency_topic"]
         self._command_sub = node.create_subscription(Float64, self.frequency_topic,
                                                      self._on_command, command_qos)
@@ -214,7 +223,8 @@ class FleetSimNode:
             f"{self.frequency_topic}: {names}; drive frequency "
             f"{self.stepper.requested_frequency:g} Hz, publish rate "
             f"{values['publish_rate']:g} Hz (simulation time), real-time factor "
-            f"{values['real_time_factor']:g}")
+            f"{values['real_time_factor']:g}; markers at {values['marker_rate']:g} Hz (wall "
+            f"time), lanes {values['lane_spacing']:g} m apart")
 
     def _update_clock_publisher(self):
         if self._values["publish_clock"] and self._clock_pub is None:
@@ -258,7 +268,9 @@ class FleetSimNode:
 
     def on_states(self, times, samples) -> None:
         """Hook: called with every batch after it is published (``times`` s, one
-        :class:`~swimmer_sim.physics.stepper.StateSamples` per swimmer). Does nothing here."""
+        :class:`~swimmer_sim.physics.stepper.StateSamples` per swimmer); publishes the fleet's
+        markers when due."""
+        self.markers.on_states(times, samples)
 
     def _publish_batch(self, n):
         first = self._next_index
@@ -455,6 +467,10 @@ class FleetSimNode:
             self._anchor = None
         if "publish_clock" in changed:
             self._update_clock_publisher()
+        if "marker_rate" in changed:
+            self.markers.rate = changed["marker_rate"]
+        if "lane_spacing" in changed:
+            self.markers.lane_spacing = changed["lane_spacing"]
         if self._timer is not None and ("real_time_factor" in changed
                                         or "publish_rate" in changed):
             self._timer.timer_period_ns = int(self._timer_period() * NS_PER_S)

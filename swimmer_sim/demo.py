@@ -28,16 +28,14 @@ prints only the direction map (no ROS, no bag).
 from __future__ import annotations
 
 import argparse
-import datetime as _dt
 import math
-import shutil
 import sys
-import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
 
+from .demo_support import output_dir, run_and_report
 from .physics import FLUID_NAMES, Inchworm, make_drag
 
 __all__ = ["main", "parse_goals", "fluid_config"]
@@ -131,19 +129,11 @@ class _Background:
 
 
 # ---------------------------------------------------------------------------------- live
-def _echo(name: str, line: str) -> None:
-    """Show the nodes' warnings and errors (their full logs are kept with the bag)."""
-    if "[WARN]" in line or "[ERROR]" in line or "[FATAL]" in line or "Traceback" in line:
-        print(f"  [{name}] {line}", flush=True)
-
-
 def run_live(args, out: Path, log_dir: Path) -> tuple[int, list]:
-    """Start the nodes, send the goals, stop. Returns (status, events)."""
-    import rclpy
-    from rclpy.signals import SignalHandlerOptions
-
+    """Start the nodes, send the goals, stop. Returns (status, the positions reached)."""
+    from .demo_support import DemoSession
     from .scripts.send_goals import GoalSequencer
-    from .supervisor import NodeExitedError, NodeNotReadyError, Supervisor, recorder
+    from .supervisor import recorder
     from .supervisor import sim_node as sim_spec
     from .supervisor import steer_node as steer_spec
 
@@ -151,42 +141,33 @@ def run_live(args, out: Path, log_dir: Path) -> tuple[int, list]:
     rtf = args.real_time_factor
     rate = args.publish_rate
     swimmer = {"m1": float(args.m1)}
-    status = 0
-    sup = Supervisor(log_dir=log_dir, on_output=_echo)
-    sup.install_signal_handlers()
-    context = None
-    try:
+    seq = None
+    with DemoSession(log_dir) as session:
         print(f"\n== Live: {args.fluid}, m1 = {args.m1:g} kg, goals "
               f"{', '.join(f'{g:+g} m' for g in args.goals)}, real-time factor {rtf:g}, "
               f"{rate:g} state samples per simulated second; recording to {out}", flush=True)
         goals_text = ",".join(repr(g) for g in args.goals)
-        sup.start(recorder(out, custom_data=[f"demo.goals={goals_text}",
-                                             f"demo.fluid={args.fluid}"]))
+        session.start(recorder(out, custom_data=[f"demo.goals={goals_text}",
+                                                 f"demo.fluid={args.fluid}"]))
         # The offline map is computed while the other nodes start.
         dmap = None if args.no_map else _Background(
             direction_map_text, args.fluid, args.m1, float(defaults.get("drive_frequency", 0.2)))
-        sup.start(sim_spec(config, drive_frequency=0.0, real_time_factor=rtf,
-                           publish_rate=rate, **swimmer))
+        session.start(sim_spec(config, drive_frequency=0.0, real_time_factor=rtf,
+                               publish_rate=rate, **swimmer))
         steer_params = dict(swimmer, real_time_factor=rtf, publish_rate=rate)
         if args.tolerance is not None:
             steer_params["tolerance"] = args.tolerance
-        sup.start(steer_spec(config, **steer_params))
-        print("started " + ", ".join(f"{p.name} (pid {p.pid})" for p in sup.processes),
-              flush=True)
+        session.start(steer_spec(config, **steer_params))
+        print(session.describe_started(), flush=True)
         if dmap is not None:
-            text = dmap.result(stop=lambda: sup.stop_requested is not None)
+            text = dmap.result(stop=lambda: session.stopping)
             if text:
                 print("\n" + text + "\n", flush=True)
 
-        context = rclpy.Context()
-        rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)
-        node = rclpy.create_node("demo", context=context)
-        from rclpy.executors import SingleThreadedExecutor
-
-        executor = SingleThreadedExecutor(context=context)
-        executor.add_node(node)
+        node = session.ros_node("demo")
         tolerance = args.tolerance if args.tolerance is not None else _steer_tolerance(
-            node, executor, sup)
+            node, session)
+
         def show_cycle(t_end, x_end, f, net):
             print(f"    t = {t_end:8.2f} s  x = {x_end:+8.4f} m  cycle at {f:7.4g} Hz: "
                   f"{net:+.4f} m", flush=True)
@@ -194,72 +175,26 @@ def run_live(args, out: Path, log_dir: Path) -> tuple[int, list]:
         seq = GoalSequencer(node, args.goals, tolerance=tolerance,
                             on_event=lambda text: print(f"  {text}", flush=True),
                             on_cycle=show_cycle, min_subscribers=2)
-        if not _wait_connected(node, executor, sup, seq):
-            return (130 if sup.stop_requested is not None else 1), []
-        deadline = time.monotonic() + args.duration
-        while not seq.done:
-            if sup.stop_requested is not None:
-                print("\ninterrupted: stopping the nodes (the recorder last)", flush=True)
-                status = 130
-                break
-            if time.monotonic() > deadline:
-                print(f"  --duration {args.duration:g} s over: {seq.describe()}", flush=True)
-                status = 1
-                break
-            sup.check()
-            executor.spin_once(timeout_sec=0.05)
-            seq.update()
-
-        if seq.failed:
-            status = 1
-        elif seq.done:
+        # The recorder records the swimmer's topics and steer_node is connected: a goal sent
+        # earlier could miss the bag, or steer_node's first command miss sim_node.
+        wanted = ["/odom", "/cycle", "/drive_frequency", "/goal"]
+        if not session.wait_until(lambda: session.recorder_subscribed(wanted) and seq.ready(),
+                                  30.0, "the nodes' connection"):
+            session.status = 130 if session.stopping else 1
+            return session.status, []
+        status = session.run_until(lambda: seq.done, args.duration, update=seq.update,
+                                   describe=seq.describe)
+        if status == 0 and seq.failed:
+            session.status = 1
+        elif status == 0:
             # a moment to see the swimmer hold at the last goal
             end = time.monotonic() + 1.0
-            while time.monotonic() < end and sup.stop_requested is None:
-                executor.spin_once(timeout_sec=0.05)
-        executor.shutdown(timeout_sec=0.5)
-        node.destroy_node()
-        return status, seq.reached_x
-    except (NodeExitedError, NodeNotReadyError) as exc:
-        if sup.stop_requested is not None:
-            print("\ninterrupted while starting: stopping the nodes", flush=True)
-            return 130, []
-        print(f"demo: {exc}", file=sys.stderr)
-        return 1, []
-    finally:
-        codes = sup.stop()
-        if context is not None:
-            context.try_shutdown()
-        bad = {n: c for n, c in codes.items() if c not in (0, None, -2, 130)}
-        if bad:
-            print(f"demo: node exit codes {bad} (logs in {log_dir})", file=sys.stderr)
+            while time.monotonic() < end and not session.stopping:
+                session.spin()
+    return session.status, (seq.reached_x if seq is not None else [])
 
 
-def _wait_connected(node, executor, sup, seq, timeout=30.0) -> bool:
-    """Wait (bounded) until the recorder records the swimmer's topics and steer_node is
-    connected: a goal sent earlier could miss the bag, or steer_node's first command miss
-    sim_node."""
-    wanted = ["/odom", "/cycle", "/drive_frequency", "/goal"]
-    recorder_proc = sup.get("recorder")
-    deadline = time.monotonic() + timeout
-
-    def ready():
-        log = recorder_proc.log_text()
-        return all(f"subscribed to {t} " in log for t in wanted) and seq.ready()
-
-    while not ready():
-        if sup.stop_requested is not None:
-            return False
-        if time.monotonic() > deadline:
-            print(f"demo: the nodes did not connect within {timeout:g} s (logs: "
-                  f"{sup.log_dir})", file=sys.stderr)
-            return False
-        sup.check()
-        executor.spin_once(timeout_sec=0.05)
-    return sup.stop_requested is None
-
-
-def _steer_tolerance(node, executor, sup, default=0.05) -> float:
+def _steer_tolerance(node, session, default=0.05) -> float:
     """steer_node's ``tolerance`` parameter (bounded wait), else ``default``."""
     from rcl_interfaces.srv import GetParameters
     from rclpy.parameter import parameter_value_to_python
@@ -268,14 +203,14 @@ def _steer_tolerance(node, executor, sup, default=0.05) -> float:
     try:
         deadline = time.monotonic() + 5.0
         while not client.service_is_ready():
-            if time.monotonic() > deadline or sup.stop_requested is not None:
+            if time.monotonic() > deadline or session.stopping:
                 return default
-            executor.spin_once(timeout_sec=0.05)
+            session.spin()
         future = client.call_async(GetParameters.Request(names=["tolerance"]))
         while not future.done():
-            if time.monotonic() > deadline or sup.stop_requested is not None:
+            if time.monotonic() > deadline or session.stopping:
                 return default
-            executor.spin_once(timeout_sec=0.05)
+            session.spin()
         values = future.result().values
         value = parameter_value_to_python(values[0]) if values else None
         return float(value) if isinstance(value, int | float) and value > 0 else default
@@ -287,13 +222,10 @@ def _steer_tolerance(node, executor, sup, default=0.05) -> float:
 def report(out: Path, max_rows: int = 60) -> Path | None:
     """Print the bag summary and the per-cycle table; write the figure. Returns its path."""
     from .analysis.bag_analysis import analyze_bag, format_table, plot_analysis
-    from .commands.bag_info import info_text
+    from .demo_support import print_bag_summary
 
-    if not (out / "metadata.yaml").exists():
-        print(f"no complete bag at {out}", file=sys.stderr)
+    if not print_bag_summary(out):
         return None
-    print("\n== Bag (swimmer-sim bag-info " + str(out) + ")")
-    print(info_text(out))
     analysis = analyze_bag(out)
     print(f"\n== Per-cycle table ({analysis.cycles.size} cycles; predicted = offline steady "
           "state at that frequency)")
@@ -373,23 +305,11 @@ def main(argv=None) -> int:
             return 130
         return 0
 
-    stamp = _dt.datetime.now().strftime("%Y%m%d-%H%M%S")
-    out = args.out or Path("bags") / f"demo-{stamp}"
-    if out.exists():
-        parser.error(f"argument --out: {out} exists already (a bag is never overwritten)")
-    log_dir = Path(tempfile.mkdtemp(prefix="swimmer-sim-demo-logs-"))
-    status, _ = run_live(args, out, log_dir)
-    if out.is_dir():
-        shutil.move(str(log_dir), str(out / "logs"))
-        if status not in (0, 130):
-            print(f"node logs: {out / 'logs'}", file=sys.stderr)
-    else:
-        print(f"node logs: {log_dir}", file=sys.stderr)
     try:
-        report(out)
-    except KeyboardInterrupt:
-        return 130
-    return status
+        out = output_dir(args.out, "demo")
+    except ValueError as exc:
+        parser.error(f"argument --out: {exc}")
+    return run_and_report(out, lambda out, log_dir: run_live(args, out, log_dir)[0], report)
 
 
 if __name__ == "__main__":

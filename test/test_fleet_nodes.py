@@ -411,3 +411,31 @@ def test_command_in_force_reaches_a_late_subscriber(rclpy_context):
         for node in listeners:
             node.destroy_node()
         talker.destroy_node()
+
+
+def test_fleet_sim_node_start_paused(rclpy_context):
+    """start_paused: no time passes and nothing is published until the pause service resumes;
+    it applies at start-up only."""
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.parameter import Parameter
+    from std_srvs.srv import SetBool
+
+    from swimmer_sim.nodes.fleet_sim_node import FleetSimNode
+
+    sim = FleetSimNode(context=rclpy_context, namespace="/start_paused", cli_args=[
+        "--ros-args", "-p", f"fleet_file:={sv.fleet_file('pair')}", "-p", "publish_rate:=20.0",
+        "-p", "real_time_factor:=10.0", "-p", "start_paused:=true"])
+    executor = SingleThreadedExecutor(context=rclpy_context)
+    executor.add_node(sim.node)
+    try:
+        assert sim.paused and sim._timer.is_canceled() and sim.samples_published == 0
+        (result,) = sim.node.set_parameters([Parameter("start_paused", value=False)])
+        assert not result.successful and "start-up only" in result.reason
+        response = sim._on_pause(SetBool.Request(data=False), SetBool.Response())
+        assert response.success and "resumed at t = 0 s" in response.message
+        wait_for(lambda: sim.samples_published > 0, 10.0,
+                 spin=lambda t: executor.spin_once(timeout_sec=t), message="the first samples")
+        assert not sim.paused
+    finally:
+        executor.shutdown(timeout_sec=1.0)
+        sim.destroy()

@@ -35,9 +35,11 @@ Parameters
 ----------
 ``fleet_file`` (string, required; start-up only), ``frequency_topic`` (string; start-up only),
 and sim_node's ``max_frequency``, ``drive_frequency``, ``publish_rate``, ``real_time_factor``,
-``publish_clock`` (the same meaning, ranges and run-time behaviour), ``marker_rate`` (Hz of
-wall time, default 10, 0 = no markers) and ``lane_spacing`` (m, default 0.5), both run-time. A
-bad fleet file stops the node with exit status 2 and one line naming the file's field.
+``publish_clock`` (the same meaning, ranges and run-time behaviour); ``start_paused`` (bool,
+default false, start-up only: nothing happens until the ``pause`` service resumes);
+``marker_rate`` (Hz of wall time, default 10, 0 = no markers) and ``lane_spacing`` (m, default
+0.5), both run-time. A bad fleet file stops the node with exit status 2 and one line naming the
+file's field.
 
 Hooks: :attr:`FleetSimNode.swimmers` (name, config, publishers of each swimmer) and
 :meth:`FleetSimNode.on_states` (called with every batch of state samples, after they are
@@ -62,8 +64,8 @@ from .running import run_node
 from .sim_node import NODE_PARAMETERS
 from .swimmer_params import NodeParameters
 
-__all__ = ["FLEET_PARAMETERS", "FleetSimNode", "SwimmerOutputs", "load_fleet_parameter",
-           "main"]
+__all__ = ["FLEET_PARAMETERS", "START_PARAMETERS", "FleetSimNode", "SwimmerOutputs",
+           "load_fleet_parameter", "main"]
 
 NS_PER_S = 1_000_000_000
 _BATCH = 256          # state samples per stepper call
@@ -77,6 +79,13 @@ FLEET_PARAMETERS: tuple[ParamSpec, ...] = (
               constraints="path of a fleet file"),
     ParamSpec("frequency_topic", "/field/drive_frequency", "The shared drive-frequency topic "
               "(the field every swimmer obeys)", kind=str),
+)
+
+#: fleet_sim_node's own start-up parameters.
+START_PARAMETERS: tuple[ParamSpec, ...] = (
+    ParamSpec("start_paused", False, "Start paused: no simulation time passes and nothing is "
+              "published until the pause service resumes (e.g. once every other node "
+              "listens)", kind=bool),
 )
 
 _RUNTIME = ("drive_frequency", "publish_rate", "real_time_factor", "publish_clock",
@@ -151,7 +160,7 @@ class FleetSimNode:
 
         node = self.node
         self.parameters = NodeParameters(node, (*FLEET_PARAMETERS, *NODE_PARAMETERS,
-                                                *MARKER_PARAMETERS))
+                                                *MARKER_PARAMETERS, *START_PARAMETERS))
         self._values = values = self.parameters.values
         self.fleet = load_fleet_parameter(values)
         self.stepper = FleetStepper([s.config for s in self.fleet.swimmers],
@@ -159,7 +168,7 @@ class FleetSimNode:
         self._step_ns = self._rate_step(values["publish_rate"])
         self._origin_ns = 0
         self._next_index = 0
-        self._paused = False
+        self._paused = bool(values["start_paused"])
         self._anchor = None
         self._behind_warned = 0.0
         self.samples_published = 0
@@ -217,6 +226,8 @@ class FleetSimNode:
         if autostart:
             self._timer = node.create_timer(self._timer_period(), self._on_timer,
                                             clock=self._steady)
+            if self._paused:
+                self._timer.cancel()
         names = ", ".join(f"{w.name} ({w.config.describe()})" for w in self.swimmers)
         node.get_logger().info(
             f"simulating a fleet of {len(self.swimmers)} from {self.fleet.source} on "
@@ -224,7 +235,8 @@ class FleetSimNode:
             f"{self.stepper.requested_frequency:g} Hz, publish rate "
             f"{values['publish_rate']:g} Hz (simulation time), real-time factor "
             f"{values['real_time_factor']:g}; markers at {values['marker_rate']:g} Hz (wall "
-            f"time), lanes {values['lane_spacing']:g} m apart")
+            f"time), lanes {values['lane_spacing']:g} m apart"
+            + ("; paused until the pause service resumes it" if self._paused else ""))
 
     def _update_clock_publisher(self):
         if self._values["publish_clock"] and self._clock_pub is None:

@@ -23,6 +23,9 @@ The whole demo ends by itself within two minutes of wall time with the defaults.
 SIGTERM) at any moment stops every node and leaves a complete bag (an interrupted start waits
 for the recorder to open its bag, then closes it); the report is still printed. ``--offline``
 prints only the direction map (no ROS, no bag).
+
+``--fleet FILE`` runs the fleet demo instead (:mod:`swimmer_sim.fleet_demo`): several swimmers
+steered to their goals by one shared frequency.
 """
 
 from __future__ import annotations
@@ -268,12 +271,33 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--offline", action="store_true",
                         help="only print the offline direction map")
     parser.add_argument("--no-map", action="store_true", help="skip the offline direction map")
+    parser.add_argument("--fleet", metavar="FILE", default=None,
+                        help="steer a fleet of swimmers with one shared frequency instead "
+                             "(a fleet file, e.g. config/fleets/pair.yaml, or its name); its "
+                             "options: python -m swimmer_sim.demo --fleet pair --help")
     return parser
 
 
+def _fleet_requested(argv) -> bool:
+    """``--fleet`` is given (before the single demo's parser sees fleet-only options)."""
+    probe = argparse.ArgumentParser(add_help=False, allow_abbrev=False)
+    probe.add_argument("--fleet")
+    known, _ = probe.parse_known_args(argv)
+    return known.fleet is not None
+
+
 def main(argv=None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if _fleet_requested(argv):
+        from .fleet_demo import main as fleet_main
+
+        return fleet_main(argv)
     parser = build_parser()
     args = parser.parse_args(argv)
+    if args.fleet is not None:                    # an abbreviation of --fleet
+        from .fleet_demo import main as fleet_main
+
+        return fleet_main(argv)
     try:
         args.goals = parse_goals(args.goal) or list(DEFAULT_GOALS)
     except ValueError as exc:

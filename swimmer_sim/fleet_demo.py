@@ -42,19 +42,20 @@ from .demo_support import DemoSession, output_dir, print_bag_summary, run_and_re
 __all__ = ["main", "build_parser", "parse_named_goals", "resolve_fleet", "CycleLines",
            "default_publish_rate"]
 
-#: State samples per wall second per swimmer that the demo aims at (at most, above the floor).
+#: State samples per wall second and swimmer that the demo aims at (odom and joint_states of
+#: each, and /clock, go to the recorder, fleet_steer_node and this process; at 400 per wall
+#: second and swimmer a loaded two-core machine already loses samples).
 SAMPLES_PER_WALL_SECOND = 100.0
-#: The lowest publish rate (Hz of simulation time): the planner's rest detection and the
-#: figure need a few samples per stroke.
-MIN_PUBLISH_RATE = 10.0
+#: The lowest publish rate (Hz of simulation time; also at real-time factor 0).
+MIN_PUBLISH_RATE = 2.0
 DEFAULT_REAL_TIME_FACTOR = 20.0
 DEFAULT_DURATION = 90.0
 
 
 def default_publish_rate(real_time_factor: float) -> float:
-    """min(100, max(10, 100 / real_time_factor)) Hz of simulation time."""
+    """min(100, max(2, 100 / real_time_factor)) Hz of simulation time (10 at factor 0)."""
     if real_time_factor <= 0:
-        return MIN_PUBLISH_RATE
+        return 10.0
     return min(100.0, max(MIN_PUBLISH_RATE, SAMPLES_PER_WALL_SECOND / real_time_factor))
 
 

@@ -203,7 +203,8 @@ def test_arguments():
     for bad in ("s1", "=1", "s1=x", "s1=nan"):
         with pytest.raises(ValueError):
             parse_named_goals([bad])
-    assert [default_publish_rate(r) for r in (0, 1, 5, 20, 40)] == [10, 100, 20, 10, 10]
+    assert [default_publish_rate(r) for r in (0, 0.5, 5, 20, 40, 100)] == [10, 100, 20, 5, 2.5,
+                                                                          2]
 
 
 @pytest.mark.parametrize("argv, message", [

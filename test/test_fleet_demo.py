@@ -1,6 +1,6 @@
 """The fleet demo (issue 14, items 6-8): ``python -m swimmer_sim.demo --fleet FILE`` end to end,
-asserted on its MCAP bag; Ctrl-C mid-run; the recorded markers against the physics; the Foxglove
-layout; the ROS-free parts (per-cycle positions, the frequency in force, the arguments).
+asserted on its MCAP bag (with the Foxglove layout's topics); Ctrl-C mid-run; the recorded
+markers against the physics; the ROS-free parts (the per-cycle lines, the arguments).
 
 The two demo runs are subprocesses tagged as in test_supervisor (no stray process may survive
 them) in this run's isolated ROS domain; every wait is bounded.
@@ -8,6 +8,7 @@ them) in this run's isolated ROS domain; every wait is bounded.
 
 from __future__ import annotations
 
+import json
 import os
 import re
 import signal
@@ -15,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from test_foxglove_layout import LAYOUT, fleet_topics, topics_named
 from test_supervisor import Launched, assert_complete_bag, assert_no_strays
 
 from swimmer_sim import supervisor as sv
@@ -24,11 +26,6 @@ TOLERANCE = 0.05          # fleet_steer_node's default, which the demo keeps
 MARKER_RATE = 10.0        # fleet_sim_node's default (Hz of wall time)
 CYCLE_LINE = re.compile(r"^    t = +([\d.]+) s  cycle at +([\d.]+) Hz, commanded +([\d.]+) Hz"
                         r"((?: \| \w+ x = [+-][\d.]+ m \(to go [+-][\d.]+\))+)$", re.M)
-
-
-def fleet_topics(names) -> list[str]:
-    """The fleet demo's recorded topics, absolute (the recorder runs in the root namespace)."""
-    return [t if t.startswith("/") else "/" + t for t in sv.fleet_topics(names)]
 
 
 @pytest.fixture(scope="module")
@@ -85,6 +82,10 @@ def test_pair_demo_end_to_end(pair_run):
     for name in fleet.names:
         assert float(last[name]) == pytest.approx(analysis.ends[name]["x"][-1], abs=1e-4)
     assert float(lines[-1][0]) == pytest.approx(analysis.ends["s1"]["t"][-1], abs=0.01)
+    # every topic of the Foxglove layout that this fleet has is in the bag
+    layout_topics = {t for t in topics_named(json.loads(LAYOUT.read_text()))
+                     if not t.startswith("/s3/")}
+    assert layout_topics <= set(counts), layout_topics - set(counts)
     assert_no_strays(run.tag)
 
 

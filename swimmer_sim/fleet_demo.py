@@ -10,9 +10,11 @@
 1. ``recorder``, ``fleet_sim_node`` and ``fleet_steer_node`` start as subprocesses under
    :class:`swimmer_sim.supervisor.Supervisor`, the recorder first; every fleet topic (each
    swimmer's odom, joint_states, cycle and goal, ``/field/drive_frequency``, ``fleet_status``,
-   ``fleet_markers``, ``/clock``) is recorded to ``bags/fleet-<UTC time>/`` (``--out``).
-   fleet_steer_node starts, with the goals, only when the recorder records the simulation's
-   topics and this process listens, so the bag and the per-cycle lines have the whole run.
+   ``fleet_markers``, ``/clock``) is recorded to ``bags/fleet-<UTC time>Z/`` (``--out``).
+   fleet_sim_node starts paused (``start_paused``); fleet_steer_node starts, with the goals,
+   when the recorder records the simulation's topics and this process listens, and once it
+   listens to every swimmer the simulation resumes at t = 0: the bag and the per-cycle lines
+   have the whole run, without a long stretch at rest before it.
 2. fleet_steer_node's direction maps and controllability margin are shown (from its log).
 3. Live: one line per gait cycle (the cycles of all swimmers end together): simulation time,
    the shared frequency of that cycle and the one commanded now, and each swimmer's position

@@ -23,6 +23,10 @@ Topics
   ``<name>/odom``): exactly sim_node's messages (relative names: in the node's namespace).
   At a common boundary every swimmer's cycle summary is published before the state samples.
 - ``/clock`` (rosgraph_msgs/Clock) once per state sample when ``publish_clock``.
+- ``fleet_markers`` (visualization_msgs/MarkerArray; reliable, depth 10): every swimmer's two
+  bodies as spheres in frame ``world``, one lane along y per swimmer, at most ``marker_rate``
+  arrays per wall-clock second, each drawing one published state sample (its stamp);
+  :mod:`swimmer_sim.nodes.fleet_markers`.
 
 Services: ``reset`` (std_srvs/Trigger: every swimmer back to rest at x = 0, phase 0) and
 ``pause`` (std_srvs/SetBool), as sim_node's.
@@ -31,12 +35,15 @@ Parameters
 ----------
 ``fleet_file`` (string, required; start-up only), ``frequency_topic`` (string; start-up only),
 and sim_node's ``max_frequency``, ``drive_frequency``, ``publish_rate``, ``real_time_factor``,
-``publish_clock`` (the same meaning, ranges and run-time behaviour). A bad fleet file stops
-the node with exit status 2 and one line naming the file's field.
+``publish_clock`` (the same meaning, ranges and run-time behaviour); ``start_paused`` (bool,
+default false, start-up only: nothing happens until the ``pause`` service resumes);
+``marker_rate`` (Hz of wall time, default 10, 0 = no markers) and ``lane_spacing`` (m, default
+0.5), both run-time. A bad fleet file stops the node with exit status 2 and one line naming the
+file's field.
 
 Hooks: :attr:`FleetSimNode.swimmers` (name, config, publishers of each swimmer) and
 :meth:`FleetSimNode.on_states` (called with every batch of state samples, after they are
-published) are where visualisations (markers, a world frame) attach.
+published; it feeds :attr:`FleetSimNode.markers`) are where visualisations attach.
 """
 
 from __future__ import annotations
@@ -51,13 +58,14 @@ import numpy as np
 from ..config import ParameterError, ParamSpec
 from ..fleet import FleetFileError, load_fleet
 from ..lockstep import FleetStepper
+from .fleet_markers import MARKER_PARAMETERS, FleetMarkers
 from .raw_cdr import RawTemplate, field_setter, item_setter
 from .running import run_node
 from .sim_node import NODE_PARAMETERS
 from .swimmer_params import NodeParameters
 
-__all__ = ["FLEET_PARAMETERS", "FleetSimNode", "SwimmerOutputs", "load_fleet_parameter",
-           "main"]
+__all__ = ["FLEET_PARAMETERS", "START_PARAMETERS", "FleetSimNode", "SwimmerOutputs",
+           "load_fleet_parameter", "main"]
 
 NS_PER_S = 1_000_000_000
 _BATCH = 256          # state samples per stepper call
@@ -73,8 +81,15 @@ FLEET_PARAMETERS: tuple[ParamSpec, ...] = (
               "(the field every swimmer obeys)", kind=str),
 )
 
+#: fleet_sim_node's own start-up parameters.
+START_PARAMETERS: tuple[ParamSpec, ...] = (
+    ParamSpec("start_paused", False, "Start paused: no simulation time passes and nothing is "
+              "published until the pause service resumes (e.g. once every other node "
+              "listens)", kind=bool),
+)
+
 _RUNTIME = ("drive_frequency", "publish_rate", "real_time_factor", "publish_clock",
-            "max_frequency")
+            "max_frequency", "marker_rate", "lane_spacing")
 
 
 def load_fleet_parameter(values):
@@ -144,7 +159,8 @@ class FleetSimNode:
         from std_srvs.srv import SetBool, Trigger
 
         node = self.node
-        self.parameters = NodeParameters(node, (*FLEET_PARAMETERS, *NODE_PARAMETERS))
+        self.parameters = NodeParameters(node, (*FLEET_PARAMETERS, *NODE_PARAMETERS,
+                                                *MARKER_PARAMETERS, *START_PARAMETERS))
         self._values = values = self.parameters.values
         self.fleet = load_fleet_parameter(values)
         self.stepper = FleetStepper([s.config for s in self.fleet.swimmers],
@@ -152,7 +168,7 @@ class FleetSimNode:
         self._step_ns = self._rate_step(values["publish_rate"])
         self._origin_ns = 0
         self._next_index = 0
-        self._paused = False
+        self._paused = bool(values["start_paused"])
         self._anchor = None
         self._behind_warned = 0.0
         self.samples_published = 0
@@ -197,6 +213,8 @@ class FleetSimNode:
         self._clock_type, self._clock_qos = ClockMsg, clock_qos
         self._clock_pub = None
         self._update_clock_publisher()
+        self.markers = FleetMarkers(node, self.fleet, rate=values["marker_rate"],
+                                    lane_spacing=values["lane_spacing"])
         self.frequency_topic = values["frequency_topic"]
         self._command_sub = node.create_subscription(Float64, self.frequency_topic,
                                                      self._on_command, command_qos)
@@ -208,13 +226,17 @@ class FleetSimNode:
         if autostart:
             self._timer = node.create_timer(self._timer_period(), self._on_timer,
                                             clock=self._steady)
+            if self._paused:
+                self._timer.cancel()
         names = ", ".join(f"{w.name} ({w.config.describe()})" for w in self.swimmers)
         node.get_logger().info(
             f"simulating a fleet of {len(self.swimmers)} from {self.fleet.source} on "
             f"{self.frequency_topic}: {names}; drive frequency "
             f"{self.stepper.requested_frequency:g} Hz, publish rate "
             f"{values['publish_rate']:g} Hz (simulation time), real-time factor "
-            f"{values['real_time_factor']:g}")
+            f"{values['real_time_factor']:g}; markers at {values['marker_rate']:g} Hz (wall "
+            f"time), lanes {values['lane_spacing']:g} m apart"
+            + ("; paused until the pause service resumes it" if self._paused else ""))
 
     def _update_clock_publisher(self):
         if self._values["publish_clock"] and self._clock_pub is None:
@@ -258,7 +280,9 @@ class FleetSimNode:
 
     def on_states(self, times, samples) -> None:
         """Hook: called with every batch after it is published (``times`` s, one
-        :class:`~swimmer_sim.physics.stepper.StateSamples` per swimmer). Does nothing here."""
+        :class:`~swimmer_sim.physics.stepper.StateSamples` per swimmer); publishes the fleet's
+        markers when due."""
+        self.markers.on_states(times, samples)
 
     def _publish_batch(self, n):
         first = self._next_index
@@ -455,6 +479,10 @@ class FleetSimNode:
             self._anchor = None
         if "publish_clock" in changed:
             self._update_clock_publisher()
+        if "marker_rate" in changed:
+            self.markers.rate = changed["marker_rate"]
+        if "lane_spacing" in changed:
+            self.markers.lane_spacing = changed["lane_spacing"]
         if self._timer is not None and ("real_time_factor" in changed
                                         or "publish_rate" in changed):
             self._timer.timer_period_ns = int(self._timer_period() * NS_PER_S)

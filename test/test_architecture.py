@@ -18,10 +18,11 @@ ALLOWED = {
     "config": {"physics"},
     "fleet": {"physics", "config"},
     "visuals": {"physics", "config", "fleet"},
+    "lockstep": {"physics"},
     "control": {"physics", "config", "fleet"},
     "sweeps": {"physics", "config"},
     "recording": set(),
-    "analysis": {"physics", "config", "recording", "control", "sweeps"},
+    "analysis": {"physics", "config", "recording", "control", "sweeps", "visuals"},
 }
 #: Layers that must not import ROS (the recorder node reads bags through ``recording``).
 ROS_FREE = set(ALLOWED)

@@ -38,29 +38,17 @@ from pathlib import Path
 
 import numpy as np
 
+from .commands._common import comma_list
 from .demo_support import output_dir, run_and_report
 from .physics import FLUID_NAMES, Inchworm, make_drag
 
-__all__ = ["main", "parse_goals", "fluid_config"]
+__all__ = ["main", "fluid_config"]
 
 DEFAULT_GOALS = (0.5, -0.5)
 LIVE_FLUIDS = tuple(f for f in FLUID_NAMES if f != "power")
 # State samples per wall second that the demo aims at (recorder, steer_node and this process
 # all take every one): enough for a smooth figure, light on a two-core machine.
 SAMPLES_PER_WALL_SECOND = 100.0
-
-
-def parse_goals(items) -> list[float]:
-    out = []
-    for item in items or ():
-        for part in str(item).split(","):
-            part = part.strip()
-            if part:
-                value = float(part)
-                if not math.isfinite(value):
-                    raise ValueError(f"not a finite number: {part!r}")
-                out.append(value)
-    return out
 
 
 def fluid_config(fluid: str) -> tuple[Path, dict]:
@@ -299,8 +287,8 @@ def main(argv=None) -> int:
 
         return fleet_main(argv)
     try:
-        args.goals = parse_goals(args.goal) or list(DEFAULT_GOALS)
-    except ValueError as exc:
+        args.goals = comma_list(args.goal) or list(DEFAULT_GOALS)
+    except argparse.ArgumentTypeError as exc:
         parser.error(f"argument --goal: {exc}")
     for name in ("m1", "duration"):
         value = getattr(args, name)

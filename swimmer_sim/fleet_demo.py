@@ -39,9 +39,10 @@ import math
 import sys
 from pathlib import Path
 
+from .commands._common import comma_list, finite_float
 from .demo_support import DemoSession, output_dir, print_bag_summary, run_and_report
 
-__all__ = ["main", "build_parser", "parse_named_goals", "resolve_fleet", "CycleLines",
+__all__ = ["main", "build_parser", "named_goal", "resolve_fleet", "CycleLines",
            "default_publish_rate"]
 
 #: State samples per wall second and swimmer that the demo aims at (odom and joint_states of
@@ -61,25 +62,15 @@ def default_publish_rate(real_time_factor: float) -> float:
     return min(100.0, max(MIN_PUBLISH_RATE, SAMPLES_PER_WALL_SECOND / real_time_factor))
 
 
-def parse_named_goals(items) -> dict[str, float]:
-    """``["s1=0.3,s2=-0.2", "s3=0.1"]`` -> {name: m}; ValueError naming a bad item."""
-    out = {}
-    for item in items or ():
-        for part in str(item).split(","):
-            part = part.strip()
-            if not part:
-                continue
-            name, sep, value = part.partition("=")
-            if not sep or not name.strip():
-                raise ValueError(f"expected NAME=X, got {part!r}")
-            try:
-                goal = float(value)
-            except ValueError:
-                raise ValueError(f"not a number: {value!r} in {part!r}") from None
-            if not math.isfinite(goal):
-                raise ValueError(f"not a finite number: {value!r} in {part!r}")
-            out[name.strip()] = goal
-    return out
+def named_goal(text: str) -> tuple[str, float]:
+    """``"s1=0.3"`` -> ``("s1", 0.3)`` (metres); ArgumentTypeError naming a bad item."""
+    name, sep, value = text.partition("=")
+    if not sep or not name.strip():
+        raise argparse.ArgumentTypeError(f"expected NAME=X, got {text!r}")
+    try:
+        return name.strip(), finite_float(value)
+    except argparse.ArgumentTypeError as exc:
+        raise argparse.ArgumentTypeError(f"{exc} in {text!r}") from None
 
 
 def resolve_fleet(value: str) -> Path:
@@ -372,8 +363,8 @@ def main(argv=None) -> int:
     except (FileNotFoundError, FleetFileError) as exc:
         parser.error(f"argument --fleet: {exc}")
     try:
-        named = parse_named_goals(args.goal)
-    except ValueError as exc:
+        named = dict(comma_list(args.goal, named_goal))
+    except argparse.ArgumentTypeError as exc:
         parser.error(f"argument --goal: {exc}")
     unknown = sorted(set(named) - set(fleet.names))
     if unknown:

@@ -61,3 +61,29 @@ def test_bad_arguments_give_one_line_and_status_2(args, named):
     assert len(lines) == 1, out.stderr
     assert named in lines[0]
     assert "Traceback" not in out.stderr
+
+
+def test_comma_list_takes_separate_and_comma_values():
+    import argparse
+
+    from swimmer_sim.commands._common import comma_list, positive_float
+
+    assert comma_list(["0.5", "-0.5,0.2", " , 1e-3 "]) == [0.5, -0.5, 0.2, 1e-3]
+    assert comma_list([]) == [] and comma_list(None) == []
+    with pytest.raises(argparse.ArgumentTypeError, match="no goal given"):
+        comma_list([","], required="goal")
+    with pytest.raises(argparse.ArgumentTypeError, match="must be > 0, got '-1'"):
+        comma_list(["0.1,-1"], positive_float)
+
+
+@pytest.mark.parametrize("module, args, named", [
+    ("swimmer_sim.scripts.send_goals", ["0.5,x"], "argument X: not a number: 'x'"),
+    ("swimmer_sim.scripts.send_goals", [","], "argument X: no goal given"),
+    ("swimmer_sim.scripts.sweep_frequencies", ["0.1,-1"], "argument F: must be > 0, got '-1'"),
+    ("swimmer_sim.demo", ["--goal", "0.5,inf"], "argument --goal: must be finite, got 'inf'"),
+])
+def test_list_arguments_refused_before_anything_starts(module, args, named):
+    done = subprocess.run([sys.executable, "-m", module, *args], capture_output=True, text=True,
+                          timeout=120)
+    assert done.returncode == 2
+    assert named in done.stderr.strip().splitlines()[-1]

@@ -8,6 +8,7 @@ them) in this run's isolated ROS domain; every wait is bounded.
 
 from __future__ import annotations
 
+import argparse
 import json
 import os
 import re
@@ -198,12 +199,14 @@ def test_cycle_lines_exact_positions_when_every_swimmer_has_reported():
 
 
 def test_arguments():
-    from swimmer_sim.fleet_demo import default_publish_rate, parse_named_goals
+    from swimmer_sim.commands._common import comma_list
+    from swimmer_sim.fleet_demo import default_publish_rate, named_goal
 
-    assert parse_named_goals(["s1=0.3,s2=-0.2", "s3=1"]) == {"s1": 0.3, "s2": -0.2, "s3": 1.0}
+    assert dict(comma_list(["s1=0.3,s2=-0.2", "s3=1"], named_goal)) == {
+        "s1": 0.3, "s2": -0.2, "s3": 1.0}
     for bad in ("s1", "=1", "s1=x", "s1=nan"):
-        with pytest.raises(ValueError):
-            parse_named_goals([bad])
+        with pytest.raises(argparse.ArgumentTypeError, match="NAME=X|number|finite"):
+            named_goal(bad)
     assert [default_publish_rate(r) for r in (0, 0.5, 5, 20, 40, 100)] == [10, 100, 20, 5, 2.5,
                                                                           2]
 

@@ -7,7 +7,7 @@ import math
 
 from ..physics import FLUID_NAMES, Inchworm, make_drag
 
-__all__ = ["ArgumentError", "finite_float", "positive_float", "add_swimmer_arguments",
+__all__ = ["ArgumentError", "finite_float", "positive_float", "comma_list", "add_swimmer_arguments",
            "add_ratio_arguments", "model_from_args", "fail"]
 
 
@@ -30,6 +30,20 @@ def positive_float(text: str) -> float:
     if value <= 0:
         raise argparse.ArgumentTypeError(f"must be > 0, got {text!r}")
     return value
+
+
+def comma_list(items, convert=finite_float, *, required: str | None = None) -> list:
+    """``["0.5", "-0.5,0.2"]`` -> ``[convert("0.5"), convert("-0.5"), convert("0.2")]``.
+
+    The values of an option given separately, as comma lists, or both; empty parts are
+    skipped. ``convert`` raises :class:`argparse.ArgumentTypeError` naming a bad part; with
+    ``required`` (what a value is, e.g. "goal") an empty list is refused too.
+    """
+    out = [convert(part.strip()) for item in items or () for part in str(item).split(",")
+           if part.strip()]
+    if required and not out:
+        raise argparse.ArgumentTypeError(f"no {required} given")
+    return out
 
 
 def add_swimmer_arguments(parser: argparse.ArgumentParser, *, mass_required=True) -> None:

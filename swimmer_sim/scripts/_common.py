@@ -9,11 +9,12 @@ import argparse
 import sys
 import time
 
-from ..commands._common import finite_float, positive_float
+from ..commands._common import comma_list, finite_float, positive_float
 
 __all__ = ["ScriptNode", "add_common_arguments", "all_matched", "command_qos",
            "state_qos", "topic",
-           "swimmer_params_from_node", "run_main", "positive_float", "finite_float"]
+           "swimmer_params_from_node", "run_main", "comma_list", "positive_float",
+           "finite_float"]
 
 
 def run_main(body) -> int:

@@ -35,6 +35,7 @@ from ._common import (
     ScriptNode,
     add_common_arguments,
     all_matched,
+    comma_list,
     command_qos,
     finite_float,
     run_main,
@@ -42,21 +43,9 @@ from ._common import (
     topic,
 )
 
-__all__ = ["GoalSequencer", "main", "parse_goals"]
+__all__ = ["GoalSequencer", "main"]
 
 DEFAULT_TOLERANCE = 0.05
-
-
-def parse_goals(items) -> list[float]:
-    """``["0.5", "-0.5,0.2"]`` -> ``[0.5, -0.5, 0.2]`` (finite numbers, metres)."""
-    out = []
-    for item in items:
-        for part in str(item).split(","):
-            if part.strip():
-                out.append(finite_float(part.strip()))
-    if not out:
-        raise argparse.ArgumentTypeError("no goal given")
-    return out
 
 
 def _stamp(s) -> float:
@@ -330,7 +319,7 @@ def main(argv=None) -> int:
     add_common_arguments(parser, timeout=120.0)
     args = parser.parse_args(argv)
     try:
-        args.goals = parse_goals(args.goals)
+        args.goals = comma_list(args.goals, finite_float, required="goal")
     except argparse.ArgumentTypeError as exc:
         parser.error(f"argument X: {exc}")
     if args.tolerance is not None and not args.tolerance > 0:

@@ -35,6 +35,7 @@ import time
 from ._common import (
     ScriptNode,
     add_common_arguments,
+    comma_list,
     command_qos,
     positive_float,
     run_main,
@@ -43,19 +44,7 @@ from ._common import (
     topic,
 )
 
-__all__ = ["main", "parse_frequencies"]
-
-
-def parse_frequencies(items) -> list[float]:
-    """``["0.1", "0.2,0.4"]`` -> ``[0.1, 0.2, 0.4]``; each must be a finite number > 0."""
-    out = []
-    for item in items:
-        for part in str(item).split(","):
-            if part.strip():
-                out.append(positive_float(part.strip()))
-    if not out:
-        raise argparse.ArgumentTypeError("no frequency given")
-    return out
+__all__ = ["main"]
 
 
 def _same_period(period: float, frequency: float) -> bool:
@@ -81,7 +70,8 @@ def main(argv=None) -> int:
     add_common_arguments(parser, timeout=30.0)
     args = parser.parse_args(argv)
     try:
-        args.frequencies = parse_frequencies(args.frequencies)
+        args.frequencies = comma_list(args.frequencies, positive_float,
+                                      required="frequency")
     except argparse.ArgumentTypeError as exc:
         parser.error(f"argument F: {exc}")
     if args.cycles < 1 or args.settle < 0:

@@ -287,7 +287,8 @@ def main(argv=None) -> int:
 
         return fleet_main(argv)
     try:
-        args.goals = comma_list(args.goal) or list(DEFAULT_GOALS)
+        args.goals = (comma_list(args.goal, required="goal") if args.goal is not None
+                      else list(DEFAULT_GOALS))
     except argparse.ArgumentTypeError as exc:
         parser.error(f"argument --goal: {exc}")
     for name in ("m1", "duration"):

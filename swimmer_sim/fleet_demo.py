@@ -363,7 +363,8 @@ def main(argv=None) -> int:
     except (FileNotFoundError, FleetFileError) as exc:
         parser.error(f"argument --fleet: {exc}")
     try:
-        named = dict(comma_list(args.goal, named_goal))
+        named = dict(comma_list(args.goal, named_goal, required="goal")
+                     if args.goal is not None else ())
     except argparse.ArgumentTypeError as exc:
         parser.error(f"argument --goal: {exc}")
     unknown = sorted(set(named) - set(fleet.names))

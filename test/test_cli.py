@@ -81,6 +81,8 @@ def test_comma_list_takes_separate_and_comma_values():
     ("swimmer_sim.scripts.send_goals", [","], "argument X: no goal given"),
     ("swimmer_sim.scripts.sweep_frequencies", ["0.1,-1"], "argument F: must be > 0, got '-1'"),
     ("swimmer_sim.demo", ["--goal", "0.5,inf"], "argument --goal: must be finite, got 'inf'"),
+    ("swimmer_sim.demo", ["--goal", ","], "argument --goal: no goal given"),
+    ("swimmer_sim.demo", ["--fleet", "pair", "--goal", " "], "argument --goal: no goal given"),
 ])
 def test_list_arguments_refused_before_anything_starts(module, args, named):
     done = subprocess.run([sys.executable, "-m", module, *args], capture_output=True, text=True,

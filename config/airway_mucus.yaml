@@ -3,7 +3,7 @@
 #   eta0 = 302 Pa s, eta_inf = 0 Pa s, lambda = 8440 s, a = 2.0, n = 0.375.
 # Driven at a period of about lambda, where the paper's Carreau-Yasuda net motion is largest.
 # Run: ros2 run swimmer_sim sim_node --ros-args --params-file config/airway_mucus.yaml
-# Doubles must be written as doubles (10.0, not 10).
+# Integers are accepted for doubles (10 is stored as 10.0).
 /**:
   ros__parameters:
     fluid: airway_mucus

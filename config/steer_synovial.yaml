@@ -6,7 +6,7 @@
 #   ros2 run swimmer_sim sim_node --ros-args --params-file config/steer_synovial.yaml
 #   ros2 run swimmer_sim steer_node --ros-args --params-file config/steer_synovial.yaml
 #   ros2 topic pub --once goal std_msgs/msg/Float64 "{data: 0.5}"
-# Doubles must be written as doubles (10.0, not 10).
+# Integers are accepted for doubles (10 is stored as 10.0).
 /**:
   ros__parameters:
     # swimmer and fluid (both nodes)

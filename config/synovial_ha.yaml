@@ -3,7 +3,7 @@
 #   eta0 = 0.08 Pa s, eta_inf = 0.003 Pa s, lambda = 0.03 s, a = 1.02, n = 0.330.
 # Driven at a period of about lambda, where the paper's Carreau-Yasuda net motion is largest.
 # Run: ros2 run swimmer_sim sim_node --ros-args --params-file config/synovial_ha.yaml
-# Doubles must be written as doubles (10.0, not 10).
+# Integers are accepted for doubles (10 is stored as 10.0).
 /**:
   ros__parameters:
     fluid: synovial_ha

@@ -91,6 +91,21 @@ def test_orbit_agrees_with_brute_force_integration_from_rest(fluid, beta, m1, pe
     assert float(cycles[-1].com_velocity) == pytest.approx(float(orbit.v0), rel=1e-8, abs=1e-12)
 
 
+#: Points of a 10^5-orbit sweep (power law, beta 0.5, Re ~ 0.008) where the cycle map's slope is
+#: 0 and Newton shooting once alternated between two step grids whose end velocities differ by
+#: 8e-12 m/s (the adaptive steps' noise, above rtol where the cycle ends on the kink).
+@pytest.mark.parametrize("m1,frequency", [(0.0257, 0.0572), (0.1119, 0.02154), (0.3209, 0.01072)])
+def test_shooting_converges_where_step_selection_noise_exceeds_the_tolerance(m1, frequency):
+    model = Inchworm(PowerLaw(0.5), m1=m1)
+    gait = ReciprocalGait(1.0 / frequency)
+    orbit = periodic_orbit(model, gait)
+    assert float(orbit.cycle_map_slope) < 1e-6
+    # The slope is ~0: the second cycle from rest is already the periodic one.
+    cycles = integrate_cycles(model, gait, 2, rtol=1e-12)
+    assert float(orbit.net_displacement_per_cycle) == pytest.approx(
+        float(cycles[-1].com_displacement), rel=1e-9)
+
+
 REFERENCE = json.loads((Path(__file__).parent / "data" / "orbit_reference.json").read_text())
 
 #: Above this effective Reynolds number the cycle map's slope is 1 - O(1/Re) and rounding errors
@@ -187,7 +202,7 @@ def test_failed_points_are_nan_with_a_reason_and_the_others_kept(monkeypatch):
 
     def shooting_fails_too(*args):
         args[-1][:, :3] = 0.0
-        args[-1][:, 3] = _collocation.STATUS_NO_NEWTON
+        args[-1][:, 3] = _collocation.STATUS_NO_SHOOTING
 
     monkeypatch.setattr(_collocation, "solve_orbits", failing_second)
     monkeypatch.setattr(_collocation, "shoot_orbits", shooting_fails_too)
@@ -196,7 +211,7 @@ def test_failed_points_are_nan_with_a_reason_and_the_others_kept(monkeypatch):
     assert list(orbit.converged) == [True, False, True]
     assert np.isnan(orbit.net_displacement_per_cycle[1]) and np.isnan(orbit.v0[1])
     assert np.isfinite(orbit.net_displacement_per_cycle[[0, 2]]).all()
-    assert orbit.messages()[1] == _collocation.STATUS_TEXT[_collocation.STATUS_NO_NEWTON]
+    assert orbit.messages()[1] == _collocation.STATUS_TEXT[_collocation.STATUS_NO_SHOOTING]
     assert orbit.messages()[0] is None
     with pytest.raises(RuntimeError, match="did not converge.*m1 = 0.125 kg"):
         periodic_orbit(model, ReciprocalGait(1.0))

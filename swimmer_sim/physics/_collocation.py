@@ -54,12 +54,14 @@ MAX_PIECES = 2048
 PLAIN, TO_KINK, FROM_KINK = 0, 1, 2
 
 STATUS_OK, STATUS_NO_NEWTON, STATUS_MESH, STATUS_NONFINITE, STATUS_SKIPPED = 0, 1, 2, 3, 4
+STATUS_NO_SHOOTING = 5
 STATUS_TEXT = {
     STATUS_OK: "ok",
     STATUS_NO_NEWTON: "Newton's method on the collocation equations did not converge",
     STATUS_MESH: "the mesh did not resolve the orbit within the piece and pass limits",
     STATUS_NONFINITE: "non-finite values in the collocation equations",
     STATUS_SKIPPED: "not attempted",
+    STATUS_NO_SHOOTING: "Newton shooting on the cycle map did not converge",
 }
 
 _EPS = 2.220446049250313e-16
@@ -854,4 +856,4 @@ def shoot_orbits(kind, dp, mu1, mu2, m1, m2, period, amplitude, ratio, stiff, gu
             kind, dp[i], mu1[i], mu2[i], m1[i], m2[i], period[i], amplitude[i], ratio[i],
             rtol, stiff[i], vfloor[i], sfloor[i], guess[i], 50)
         out[i, 0], out[i, 1], out[i, 2] = v0, net, slope
-        out[i, 3], out[i, 4] = STATUS_OK if ok else STATUS_NO_NEWTON, its
+        out[i, 3], out[i, 4] = STATUS_OK if ok else STATUS_NO_SHOOTING, its

@@ -381,11 +381,11 @@ def periodic(kind, dp, mu1, mu2, m1, m2, period, amplitude, ratio, rtol, stiff, 
             return v0 + correction, x1 + dx1 * correction, dv1, it, True
         if grid.size == 0:
             noise = 10.0 * (rtol * vfloor + 16 * _EPS * abs(v0))
-            near = abs(residual) <= 100.0 * rtol * (vfloor + abs(v0))
-            if it > 1 and (abs(residual) <= noise
-                           or (near and abs(correction) >= 0.5 * previous)):
-                # At the noise level of the adaptive steps (or near it and no longer gaining):
-                # freeze the step grid of this cycle, which started close to the fixed point.
+            if it > 1 and (abs(residual) <= noise or abs(correction) >= 0.5 * previous):
+                # At the noise level of the adaptive steps, or no longer gaining (Newton
+                # converges quadratically on a smooth map, so that is the step-selection noise,
+                # which can exceed rtol where the cycle ends on a power law's kink): freeze the
+                # step grid of this cycle, which started close to the fixed point.
                 grid = table[:, 0].copy()
         else:
             # On the frozen grid the map is smooth: stop once Newton stops gaining.

@@ -58,3 +58,4 @@ figures: $(STAMP)
 
 clean:
 	rm -rf $(VENV) build install log *.egg-info $(MCAP_CHECK)/node_modules
+	find swimmer_sim -name '*.nb[ic]' -delete

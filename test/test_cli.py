@@ -3,12 +3,16 @@
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
 from swimmer_sim.physics import Inchworm, ReciprocalGait, periodic_orbit, preset
 
 EXE = [sys.executable, "-m", "swimmer_sim.cli"]
+
+
+PAIR_FLEET = Path(__file__).resolve().parents[1] / "config" / "fleets" / "pair.yaml"
 
 
 def run(*args):
@@ -53,6 +57,11 @@ def test_orbit_human_readable_output():
     (["orbit", "--fluid", "synovial", "--period", "1"], "--m1"),
     (["orbit", "--fluid", "synovial", "--m1", "1", "--zero-re", "--period", "1"], "--zero-re"),
     (["orbit", "--fluid", "newtonian", "--beta", "2", "--m1", "1", "--period", "1"], "--beta"),
+    (["atlas", "--fluid", "synovial", "--m1", "1", "--num", "1"], "--num: must be >= 2"),
+    (["atlas", "--fluid", "synovial", "--m1", "1", "--num", "2.5"], "--num: not an integer"),
+    (["fleet-check", str(PAIR_FLEET), "--samples", "1001"], "--samples: must be <= 1000"),
+    (["sweep", "--fluid", "synovial", "--m1", "1", "--frequency", "1", "--workers", "0",
+      "--out", "never.csv"], "--workers: must be >= 1"),
 ])
 def test_bad_arguments_give_one_line_and_status_2(args, named):
     out = run(*args)

@@ -7,8 +7,8 @@ import math
 
 from ..physics import FLUID_NAMES, Inchworm, make_drag
 
-__all__ = ["ArgumentError", "finite_float", "positive_float", "comma_list", "add_swimmer_arguments",
-           "add_ratio_arguments", "model_from_args", "fail"]
+__all__ = ["ArgumentError", "finite_float", "positive_float", "integer_in", "comma_list",
+           "add_swimmer_arguments", "add_ratio_arguments", "model_from_args", "fail"]
 
 
 class ArgumentError(Exception):
@@ -30,6 +30,22 @@ def positive_float(text: str) -> float:
     if value <= 0:
         raise argparse.ArgumentTypeError(f"must be > 0, got {text!r}")
     return value
+
+
+def integer_in(low: int, high: int | None = None):
+    """An argparse ``type``: an integer in ``[low, high]`` (no upper bound when None)."""
+    def convert(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+        if value < low:
+            raise argparse.ArgumentTypeError(f"must be >= {low}, got {text!r}")
+        if high is not None and value > high:
+            raise argparse.ArgumentTypeError(f"must be <= {high}, got {text!r}")
+        return value
+
+    return convert
 
 
 def comma_list(items, convert=finite_float, *, required: str | None = None) -> list:

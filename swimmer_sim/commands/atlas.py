@@ -14,28 +14,16 @@ set-up. ``--plot FILE`` also draws the map to a PNG.
 
 from __future__ import annotations
 
-import argparse
 import json
 import os
 
 import numpy as np
 
-from ._common import add_swimmer_arguments, fail, model_from_args, positive_float
+from ._common import add_swimmer_arguments, fail, integer_in, model_from_args, positive_float
 
 NAME = "atlas"
 HELP = "direction map: net displacement and mean speed against drive frequency"
 
-
-def _count(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
-    if value < 2:
-        raise argparse.ArgumentTypeError(f"must be >= 2, got {text!r}")
-    if value > 10_000:
-        raise argparse.ArgumentTypeError(f"must be <= 10000, got {text!r}")
-    return value
 
 
 def add_arguments(parser):
@@ -44,7 +32,7 @@ def add_arguments(parser):
                         help="lowest drive frequency in Hz (default 0.01)")
     parser.add_argument("--fmax", type=positive_float, default=10.0,
                         help="highest drive frequency in Hz (default 10)")
-    parser.add_argument("--num", type=_count, default=31,
+    parser.add_argument("--num", type=integer_in(2, 10_000), default=31,
                         help="number of frequencies (default 31)")
     parser.add_argument("--linear", action="store_true",
                         help="linearly spaced frequencies (default: log-spaced)")

@@ -29,7 +29,7 @@ import math
 
 import numpy as np
 
-from ._common import fail, positive_float
+from ._common import fail, integer_in, positive_float
 
 NAME = "fleet-check"
 HELP = "direction maps of a fleet's swimmers and whether one shared frequency steers them"
@@ -41,7 +41,7 @@ def add_arguments(parser):
                         help="lowest drive frequency in Hz (default 0.01)")
     parser.add_argument("--fmax", type=positive_float, default=5.0,
                         help="highest drive frequency in Hz (default 5)")
-    parser.add_argument("--samples", type=int, default=24,
+    parser.add_argument("--samples", type=integer_in(2, 1000), default=24,
                         help="log-spaced frequencies sampled before refinement (default 24)")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
 
@@ -167,8 +167,6 @@ def run(args) -> int:
 
     if args.fmin >= args.fmax:
         fail(f"argument --fmin: must be < --fmax ({args.fmax:g} Hz), got {args.fmin:g}")
-    if not 2 <= args.samples <= 1000:
-        fail(f"argument --samples: must be in [2, 1000], got {args.samples}")
     fleet = load_fleet(args.file)          # FleetFileError: one line naming the field, exit 2
     result = check(fleet, args.fmin, args.fmax, args.samples)
     if args.json:

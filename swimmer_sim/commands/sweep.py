@@ -21,7 +21,7 @@ import sys
 import numpy as np
 
 from ..physics import FLUID_NAMES
-from ._common import add_ratio_arguments, fail, finite_float, positive_float
+from ._common import add_ratio_arguments, fail, finite_float, integer_in, positive_float
 
 NAME = "sweep"
 HELP = "periodic orbits over a fluid x mass x gait x frequency grid (Parquet, CSV or JSON)"
@@ -32,17 +32,6 @@ _OPTIONS = dict(fluid="--fluid", beta="--beta", m1="--m1", mass_ratio="--mass-ra
                 contraction_ratio="--contraction-ratio", period="--period",
                 frequency="--frequency", period_lambda="--period-lambda")
 
-
-def _positive_int(text: str) -> int:
-    import argparse
-
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be >= 1, got {text!r}")
-    return value
 
 
 def add_arguments(parser):
@@ -72,7 +61,7 @@ def add_arguments(parser):
                         help="target relative error of each orbit's net displacement "
                              "(default: periodic_orbit's, 1e-9)")
     where = parser.add_mutually_exclusive_group()
-    where.add_argument("--workers", type=_positive_int, metavar="N",
+    where.add_argument("--workers", type=integer_in(1), metavar="N",
                        help="run on a Dask LocalCluster of N worker processes (1 thread each, "
                             "loopback only); default: in this process")
     where.add_argument("--scheduler", metavar="ADDRESS",
@@ -84,7 +73,7 @@ def add_arguments(parser):
                         help="continue an interrupted sweep from FILE.parts/ (same arguments)")
     parser.add_argument("--chunk-seconds", type=positive_float, default=1.0, metavar="S",
                         help="target compute time of one task (default 1 s; at least 0.1 s)")
-    parser.add_argument("--chunk-size", type=_positive_int, metavar="ORBITS",
+    parser.add_argument("--chunk-size", type=integer_in(1), metavar="ORBITS",
                         help="orbits per task instead (rounded up to whole blocks of 16)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 

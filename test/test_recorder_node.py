@@ -19,6 +19,7 @@ import yaml
 from conftest import wait_for
 from test_recording import assert_same
 
+from swimmer_sim.recording.metadata import lost_key
 from swimmer_sim.recording.reader import open_bag
 from swimmer_sim.recording.repair import repair_bag
 
@@ -304,9 +305,11 @@ def test_recorder_sigkill_keeps_flushed_chunks(tmp_path, ros_env, ros_node, reco
     assert report.repaired and report.message_count == salvaged
     with AnyReader([proc.bag]) as reader:
         assert sum(1 for _ in reader.messages()) == salvaged
-    # custom_data survives the kill (an MCAP metadata record written when it was set)
+    # custom_data survives the kill (an MCAP metadata record written when it was set), with
+    # the loss counts of every subscribed topic (stored at each flush; none lost here)
     info = yaml.safe_load((proc.bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
-    assert info["custom_data"] == {"swimmer.fluid": "power"}
+    assert info["custom_data"] == {"swimmer.fluid": "power",
+                                   **{lost_key(topic): "0" for topic in published}}
     assert sum(validate_bag(proc.bag).values()) == salvaged      # the repaired file
 
 
@@ -449,8 +452,8 @@ def test_recorder_status_reports_subscriptions_matches_and_counts(tmp_path, ros_
         assert values["bag"] == str(proc.bag.resolve()) and values["messages"] == "0"
         for topic in (odom, goal):
             assert [values[f"{topic}.{field}"] for field in
-                    ("type", "reliability", "publishers", "matched_publishers", "messages")] == [
-                "", "", "0", "0", "0"]
+                    ("type", "reliability", "publishers", "matched_publishers", "messages",
+                     "lost")] == ["", "", "0", "0", "0", "0"]
 
         publishers = [ros_node.create_publisher(Odometry, odom, reliable())]
         wait_matched(publishers, proc, status)

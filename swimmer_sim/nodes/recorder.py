@@ -1,88 +1,38 @@
-"""The ``recorder`` node: record topics into a rosbag2-compatible MCAP bag.
+"""The ``recorder`` node: records topics, as they appear, into a rosbag2-layout MCAP bag.
 
-Run it as ``ros2 run swimmer_sim recorder`` (or ``.venv/bin/recorder``) ``--ros-args -p ...``.
+Run it as ``ros2 run swimmer_sim recorder --ros-args -p output:=bags/run1`` (or
+``.venv/bin/recorder``); Ctrl-C or SIGTERM finishes the bag (exit status 0). Its topics,
+``recorder_status`` keys and parameters are in docs/ROS_INTERFACE.md; the bag format, the loss
+counts it stores and what survives a SIGKILL or a full disk in docs/RECORDING.md.
 
-Parameters (all read once at start):
-
-- ``topics`` (string[]): topics to record; relative names resolve in the node's namespace, so
-  ``--ros-args -r __ns:=/swimmer1`` records that swimmer. Default: the swimmer's topics
-  ``drive_frequency, odom, joint_states, cycle, goal, steer_status`` and ``/clock``.
-- ``output`` (string): bag directory to create; default ``bags/rosbag2_<UTC timestamp>``.
-- ``chunk_size`` (int, bytes, default 786432) and ``flush_period`` (s, default 0.5): a chunk is
-  finished when it is that big or that old, so a SIGKILL loses at most ``flush_period`` s.
-- ``compression`` (``none`` | ``zstd`` | ``lz4``, default none, like rosbag2): chunk compression.
-- ``discovery_period`` (s, default 0.2): how often the ROS graph is checked for the topics.
-- ``custom_data`` (string[] of ``key=value``): stored in metadata.yaml ``custom_data``.
-- ``parameter_nodes`` (string[], default ``["sim_node"]``): nodes (relative names resolve in
-  the namespace) whose parameters are copied, once, when the node appears, into
-  ``custom_data`` as ``<node name>.<parameter>``; ``swimmer-sim analyze`` takes the swimmer's
-  parameters from ``sim_node.*`` (or ``swimmer.*`` custom_data keys) so its predictions are for
-  the simulated swimmer.
-- ``status_period`` (s, default 1.0): how often ``recorder_status`` is published besides on
-  every change (see below).
-- ``use_sim_time``: the log time of each message is the node clock at reception, so with
-  ``use_sim_time:=true`` bags are stamped in simulation time (0 until the first ``/clock``).
-
-The recorder is generic: a topic is subscribed as soon as it appears in the graph (checked every
-``discovery_period``), with the type announced there, so topics that appear later are picked up.
-Subscriptions are ``raw=True`` and the CDR bytes are written unchanged. QoS: keep-all history,
-reliable unless a publisher offers only best effort (then best effort, as rosbag2 adapts),
-transient-local if every publisher offers it. The offered QoS profiles and the type hash of the
-publishers go into the bag when the first message of a topic arrives.
-
-Status: ``recorder_status`` (relative name; diagnostic_msgs/DiagnosticStatus, reliable,
-transient-local, depth 1, so a late subscriber gets the latest at once) tells other nodes what
-is being recorded, without reading logs. The graph lists a publisher before the DDS reader of a
-subscription is matched with its writer, and what the writer sends in between is lost for the
-bag; a scenario waits for ``matched_publishers`` instead. That is the reader's side of each
-match: the writer's side follows, and shows in the publisher's own matched-subscription count
-or in a first message recorded. It is published at start, whenever a topic's subscription, its
-publishers in the graph or its matched publishers change (the subscription's ``matched``
-event), when a topic's first message is recorded, and every ``status_period`` (then with
-current counts).
-
-- ``name``: the node's fully qualified name; ``hardware_id``: empty.
-- ``level`` / ``message``: OK / ``recording`` when every wanted topic that has publishers in the
-  graph is subscribed and matched with at least as many of them; WARN / ``matching`` while one
-  is not; ERROR / ``error`` when a topic cannot be recorded (its type is not installed).
-- ``values`` (KeyValue, numbers as decimal text): ``bag`` (the bag directory), ``messages``
-  (recorded in all), and per wanted topic (absolute name) ``<topic>.type`` (empty until
-  subscribed), ``<topic>.reliability`` (``reliable``, ``best_effort``, empty),
-  ``<topic>.publishers`` (in the graph), ``<topic>.matched_publishers`` (DDS writers matched
-  with the recorder's reader) and ``<topic>.messages`` (recorded so far), and ``<topic>.error``
-  when it cannot be recorded. Topic names contain no ``.``, so a key splits at its last one.
-  Readers must ignore keys they do not know: recording progress will add some.
-
-Ctrl-C (SIGINT) and SIGTERM finish the bag (summary, statistics, metadata.yaml). After SIGKILL
-the chunks flushed so far are readable with :mod:`swimmer_sim.recording.reader`, and
-``swimmer-sim bag-repair BAG`` rebuilds the summary and metadata.yaml.
+Subscriptions are ``raw=True``: the CDR bytes are written unchanged by
+:class:`~swimmer_sim.recording.writer.BagWriter`, which holds the ROS-free part.
 """
 
 from __future__ import annotations
 
+import errno
 import importlib
 import json
-import signal
 import sys
 import time
 from dataclasses import dataclass
 
-import rclpy
 from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import ParameterDescriptor
 from rcl_interfaces.srv import GetParameters, ListParameters
-from rclpy._rclpy_pybind11 import RCLError
 from rclpy.clock import Clock, ClockType
+from rclpy.duration import Duration
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.exceptions import ParameterUninitializedException
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter, parameter_value_to_python
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.signals import SignalHandlerOptions
 
-from ..recording.metadata import QosProfile
+from ..config import ParameterError
+from ..recording.metadata import QosProfile, lost_key
 from ..recording.writer import DEFAULT_CHUNK_SIZE, BagWriter, default_bag_path
+from .running import run_node
 
 __all__ = ["Recorder", "DEFAULT_TOPICS", "STATUS_TOPIC", "main"]
 
@@ -91,6 +41,12 @@ DEFAULT_TOPICS = ["drive_frequency", "odom", "joint_states", "cycle", "goal", "s
 
 #: The recorder's status topic (relative: in the recorder's namespace).
 STATUS_TOPIC = "recorder_status"
+
+#: Exit status after a write error (the bag's disk is full, an I/O error).
+WRITE_ERROR_STATUS = 1
+
+#: Shortest interval between two warnings about lost messages, s.
+LOSS_WARNING_PERIOD = 5.0
 
 
 def _duration_pair(duration) -> tuple[int, int]:
@@ -133,6 +89,7 @@ class _TopicState:
     reliability: str = ""
     publishers: int = 0            # in the ROS graph
     matched_publishers: int = 0    # DDS writers matched with our reader (its matched event)
+    lost: int = 0                  # messages the reader was told it lost (message_lost event)
     error: str = ""
 
 
@@ -190,21 +147,18 @@ class Recorder(Node):
 
         topics = list(self.get_parameter("topics").value or [])
         if not topics:
-            raise ValueError("parameter topics: no topic to record")
+            raise ParameterError("topics", "no topic to record")
         self.topics = sorted({self.resolve_topic_name(t) for t in topics})
         output = self.get_parameter("output").value or str(default_bag_path())
         chunk_size = int(self.get_parameter("chunk_size").value)
         flush_period = float(self.get_parameter("flush_period").value)
         discovery_period = float(self.get_parameter("discovery_period").value)
         status_period = float(self.get_parameter("status_period").value)
-        if chunk_size <= 0:
-            raise ValueError(f"parameter chunk_size: must be > 0, got {chunk_size}")
-        if not flush_period > 0:
-            raise ValueError(f"parameter flush_period: must be > 0, got {flush_period}")
-        if not discovery_period > 0:
-            raise ValueError(f"parameter discovery_period: must be > 0, got {discovery_period}")
-        if not status_period > 0:
-            raise ValueError(f"parameter status_period: must be > 0, got {status_period}")
+        for name, value in (("chunk_size", chunk_size), ("flush_period", flush_period),
+                            ("discovery_period", discovery_period),
+                            ("status_period", status_period)):
+            if not value > 0:
+                raise ParameterError(name, f"must be > 0, got {value}")
         custom = {}
         try:
             items = self.get_parameter("custom_data").value or []
@@ -213,12 +167,23 @@ class Recorder(Node):
         for item in items:
             key, sep, value = item.partition("=")
             if not sep or not key.strip():
-                raise ValueError(f"parameter custom_data: expected key=value, got {item!r}")
+                raise ParameterError("custom_data", f"expected key=value, got {item!r}")
             custom[key.strip()] = value.strip()
 
-        self.writer = BagWriter(output, chunk_size=chunk_size,
-                                compression=self.get_parameter("compression").value,
-                                custom_data=custom).open()
+        try:
+            self.writer = BagWriter(output, chunk_size=chunk_size,
+                                    compression=self.get_parameter("compression").value,
+                                    custom_data=custom).open()
+        except ValueError as exc:          # the compression name
+            raise ParameterError("compression", str(exc)) from None
+        except OSError as exc:             # exists already, not writable, disk full
+            raise ParameterError("output", f"cannot create the bag {output}: "
+                                           f"{exc.strerror or exc}") from None
+        #: None while recording; the process exit status once recording cannot go on
+        #: (read by :func:`.running.run_node`).
+        self.exit_status: int | None = None
+        self.write_error = ""
+        self._lost_stored: dict[str, int] = {}     # the counts in the bag's custom_data
         # topic: (subscription, reliability, type name, generation of the subscription)
         self._recorded: dict[str, tuple[object, ReliabilityPolicy, str, object]] = {}
         self._parameter_nodes = {self._node_fqn(n): _ParameterSnapshot(n.rsplit("/", 1)[-1])
@@ -237,7 +202,7 @@ class Recorder(Node):
         # Steady-clock timers: with use_sim_time the node clock stands still without /clock.
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._discovery = self.create_timer(discovery_period, self.discover, clock=steady)
-        self._flusher = self.create_timer(flush_period, self.writer.flush, clock=steady)
+        self._flusher = self.create_timer(flush_period, self.flush, clock=steady)
         self._status_timer = self.create_timer(status_period, self.publish_status, clock=steady)
         self.discover()
         self.publish_status()
@@ -311,9 +276,15 @@ class Recorder(Node):
                 self._state[topic].matched_publishers = int(status.current_count)
                 self._status_changed()
 
+        def on_lost(status, topic=topic):
+            # Counted for every subscription of the topic, also a replaced one: each loss is
+            # one message the bag will not have.
+            self._count_lost(topic, int(status.total_count_change))
+
         subscription = self.create_subscription(
             cls, topic, callback, qos, raw=True,
-            event_callbacks=SubscriptionEventCallbacks(matched=on_matched))
+            event_callbacks=SubscriptionEventCallbacks(matched=on_matched,
+                                                       message_lost=on_lost))
         self._recorded[topic] = (subscription, qos.reliability, type_name, generation)
         state = self._state[topic]
         state.type_name = type_name
@@ -359,10 +330,14 @@ class Recorder(Node):
         snap = self._parameter_nodes[fqn]
         if result is None or self.writer.closed or snap.done:
             return
-        self.writer.update_custom_data({
-            f"{snap.prefix}.{name}": _parameter_text(parameter_value_to_python(value))
-            for name, value in zip(names, result.values, strict=False)})
         snap.done = True
+        try:
+            self.writer.update_custom_data({
+                f"{snap.prefix}.{name}": _parameter_text(parameter_value_to_python(value))
+                for name, value in zip(names, result.values, strict=False)})
+        except OSError as exc:
+            self._write_failed(exc)
+            return
         self.get_logger().info(f"stored {len(names)} parameters of {fqn} in custom_data")
 
     # -- recording ------------------------------------------------------------------------------
@@ -385,9 +360,64 @@ class Recorder(Node):
         now = self.get_clock().now().nanoseconds
         source = info.get("source_timestamp") if isinstance(info, dict) else None
         sequence = info.get("publication_sequence_number") if isinstance(info, dict) else None
-        self.writer.write(topic, data, now, source, sequence)
+        try:
+            self.writer.write(topic, data, now, source, sequence)
+        except OSError as exc:
+            self._write_failed(exc)
+            return
         if self.writer.topics[topic].message_count == 1:
             self._status_changed()
+
+    def flush(self) -> None:
+        """Finish the open chunk and store the loss counts if they changed (every
+        ``flush_period``): after a SIGKILL both are in the file as of the last flush."""
+        if self.writer.closed:
+            return
+        try:
+            self._store_lost()
+            self.writer.flush()
+        except OSError as exc:
+            self._write_failed(exc)
+
+    # -- faults ---------------------------------------------------------------------------------
+
+    def _count_lost(self, topic: str, lost: int) -> None:
+        if lost <= 0:
+            return
+        state = self._state[topic]
+        state.lost += lost
+        self.get_logger().warning(
+            f"lost {lost} message(s) of {topic} ({state.lost} in all): the publisher's "
+            "history or the network dropped them before the recorder read them",
+            throttle_duration_sec=LOSS_WARNING_PERIOD)
+        self._status_changed()
+
+    def _lost_now(self) -> dict[str, str]:
+        """custom_data entries of the loss counts of every subscribed topic (0 included: the
+        topic was counted)."""
+        return {lost_key(topic): str(self._state[topic].lost) for topic in self._recorded
+                if self._lost_stored.get(topic) != self._state[topic].lost}
+
+    def _store_lost(self) -> None:
+        changed = self._lost_now()
+        if changed:
+            self.writer.update_custom_data(changed)
+            self._lost_stored.update({topic: self._state[topic].lost
+                                      for topic in self._recorded})
+
+    def _write_failed(self, exc: OSError) -> None:
+        """A write to the bag failed: log it once, say ERROR in the status, stop recording
+        and end the process with :data:`WRITE_ERROR_STATUS` (see :func:`.running.run_node`).
+        What is in the file already can be recovered with ``swimmer-sim bag-repair``."""
+        if self.exit_status is not None:
+            return
+        code = errno.errorcode.get(exc.errno, str(exc.errno)) if exc.errno else "?"
+        self.write_error = (f"cannot write the bag {self.writer.path.resolve()}: "
+                            f"{exc.strerror or exc} ({code})")
+        self.get_logger().error(f"{self.write_error}; recording stopped")
+        self.publish_status()
+        self.writer.abort()
+        self.exit_status = WRITE_ERROR_STATUS
 
     # -- status ---------------------------------------------------------------------------------
 
@@ -397,6 +427,8 @@ class Recorder(Node):
         msg.name = self.get_fully_qualified_name()
         values = [("bag", str(self.writer.path.resolve())),
                   ("messages", str(self.writer.message_count))]
+        if self.write_error:
+            values.append(("error", self.write_error))
         waiting = failed = False
         for topic in self.topics:
             state = self._state[topic]
@@ -405,14 +437,17 @@ class Recorder(Node):
                        (f"{topic}.reliability", state.reliability),
                        (f"{topic}.publishers", str(state.publishers)),
                        (f"{topic}.matched_publishers", str(state.matched_publishers)),
-                       (f"{topic}.messages", str(info.message_count if info else 0))]
+                       (f"{topic}.messages", str(info.message_count if info else 0)),
+                       (f"{topic}.lost", str(state.lost))]
             if state.error:
                 values.append((f"{topic}.error", state.error))
                 failed = True
             elif state.publishers and (not state.type_name
                                        or state.matched_publishers < state.publishers):
                 waiting = True
-        if failed:
+        if self.write_error:
+            msg.level, msg.message = DiagnosticStatus.ERROR, "write error"
+        elif failed:
             msg.level, msg.message = DiagnosticStatus.ERROR, "error"
         elif waiting:
             msg.level, msg.message = DiagnosticStatus.WARN, "matching"
@@ -423,7 +458,7 @@ class Recorder(Node):
 
     def publish_status(self) -> None:
         """Publish :meth:`status` (while the bag is open)."""
-        if self.writer.closed:
+        if self.writer.closed and not self.write_error:
             return
         self._status_pub.publish(self.status())
         self._status_key = self._matching_key()
@@ -431,7 +466,8 @@ class Recorder(Node):
     def _matching_key(self):
         recorded = self.writer.topics
         return tuple((topic, s.type_name, s.reliability, s.publishers, s.matched_publishers,
-                      s.error, topic in recorded and recorded[topic].message_count > 0)
+                      s.error, topic in recorded and recorded[topic].message_count > 0,
+                      s.lost > 0)
                      for topic, s in self._state.items())
 
     def _status_changed(self) -> None:
@@ -442,59 +478,49 @@ class Recorder(Node):
             self.publish_status()
 
     def close_bag(self):
-        """Finish the bag; safe to call more than once."""
+        """Finish the bag (summary, statistics, the final loss counts, metadata.yaml); safe to
+        call more than once, and a no-op after a write error."""
         if self.writer.closed:
             return None
-        for topic, (_, _, type_name, _) in list(self._recorded.items()):
-            if topic not in self.writer.topics:
-                try:
-                    self._declare(topic, type_name)
-                except Exception:  # the graph may be gone at shutdown
-                    self.writer.add_topic(topic, type_name)
-        return self.writer.close()
+        try:
+            for topic, (_, _, type_name, _) in list(self._recorded.items()):
+                if topic not in self.writer.topics:
+                    try:
+                        self._declare(topic, type_name)
+                    except Exception:  # the graph may be gone at shutdown
+                        self.writer.add_topic(topic, type_name)
+            self._store_lost()
+            return self.writer.close()
+        except OSError as exc:
+            self._write_failed(exc)
+            return None
+
+    # -- entry ----------------------------------------------------------------------------------
+
+    @property
+    def node(self) -> Node:
+        """The rclpy node (itself), for :func:`.running.run_node`."""
+        return self
+
+    def destroy(self) -> None:
+        """Finish the bag, then leave the graph (the last status reaches its subscribers
+        first: a supervisor learns of a write error from it)."""
+        started = time.monotonic()
+        metadata = self.close_bag()
+        if metadata is not None:
+            print(f"recorder: wrote {self.writer.path} ({metadata.message_count} messages, "
+                  f"finished in {time.monotonic() - started:.2f} s)", file=sys.stderr)
+        if self.write_error:
+            self._status_pub.wait_for_all_acked(Duration(seconds=1.0))
+        self.destroy_node()
 
 
 def main(args=None) -> int:
-    # SIGINT and SIGTERM end the recording through rclpy's handlers (installed by init for
-    # both), which shut the context down so that spin returns between callbacks. Python's own
-    # SIGINT handler, which rclpy chains to, would raise KeyboardInterrupt anywhere, possibly
-    # in the middle of writing a message; replace it by one that does nothing.
-    signal.signal(signal.SIGINT, lambda *_: None)
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.ALL)
-    node = None
-    status = 0
-    executor = SingleThreadedExecutor()
-    try:
-        node = Recorder()
-        executor.add_node(node)
-        executor.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except (ValueError, FileExistsError) as exc:
-        print(f"recorder: error: {exc}", file=sys.stderr)
-        status = 2
-    except RCLError:
-        # The signal handlers shut the context down asynchronously: a wait set or a graph query
-        # of that moment fails ("context is not valid"). That is the requested stop, not an
-        # error; anything else is.
-        if rclpy.ok():
-            raise
-    finally:
-        # rclpy's handlers turned SIGINT/SIGTERM into a shutdown; a second signal must not
-        # interrupt finishing the bag.
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            signal.signal(sig, signal.SIG_IGN)
-        if node is not None:
-            started = time.monotonic()
-            metadata = node.close_bag()
-            if metadata is not None:
-                print(f"recorder: wrote {node.writer.path} ({metadata.message_count} messages, "
-                      f"finished in {time.monotonic() - started:.2f} s)", file=sys.stderr)
-            executor.remove_node(node)
-            node.destroy_node()
-        executor.shutdown(timeout_sec=0.0)
-        rclpy.try_shutdown()
-    return status
+    """Record until SIGINT, SIGTERM or a write error (see :func:`.running.run_node`).
+
+    Exit status 0, 2 after a bad start-up parameter, 1 after a write error.
+    """
+    return run_node("recorder", Recorder, args)
 
 
 if __name__ == "__main__":

@@ -31,14 +31,17 @@ def run_node(name: str, make: Callable[[], object], args=None) -> int:
     ----------
     name : the console script's name, at the start of an error message.
     make : builds the node: an object with ``node`` (the rclpy Node) and ``destroy()``. It may
-        raise :class:`~swimmer_sim.config.ParameterError` for a bad start-up parameter.
+        raise :class:`~swimmer_sim.config.ParameterError` for a bad start-up parameter. An
+        optional attribute ``exit_status`` (None while the node works) ends the loop when a
+        callback sets it to an int, which becomes the exit status (the recorder sets 1 when
+        its bag cannot be written); ``destroy()`` is called after the loop in every case.
     args : command-line arguments for ``rclpy.init`` (None: ``sys.argv``).
 
     Returns
     -------
     int
         The exit status: 0 after a signal or a shutdown, 2 after a bad start-up parameter (the
-        message, naming the parameter, is printed on stderr).
+        message, naming the parameter, is printed on stderr), else the node's ``exit_status``.
     """
     import rclpy
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
@@ -55,7 +58,7 @@ def run_node(name: str, make: Callable[[], object], args=None) -> int:
         built = make()
         executor = SingleThreadedExecutor()
         executor.add_node(built.node)
-        while not stop and rclpy.ok():
+        while not stop and rclpy.ok() and getattr(built, "exit_status", None) is None:
             executor.spin_once(timeout_sec=WAKE_SECONDS)
     except ParameterError as exc:
         print(f"{name}: error: {exc}", file=sys.stderr)
@@ -65,6 +68,8 @@ def run_node(name: str, make: Callable[[], object], args=None) -> int:
     finally:
         if built is not None:
             built.destroy()
+            # set by a callback, or by destroy() itself (the recorder's last write failed)
+            status = status or getattr(built, "exit_status", None) or 0
         rclpy.try_shutdown()
         for signum, handler in previous.items():
             signal.signal(signum, handler)

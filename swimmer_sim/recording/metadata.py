@@ -45,9 +45,15 @@ __all__ = [
     "read_metadata",
     "write_metadata",
     "to_yaml",
+    "LOST_SUFFIX",
+    "lost_key",
+    "lost_counts",
 ]
 
 METADATA_FILENAME = "metadata.yaml"
+#: The suffix of the custom_data key ``<topic>.lost`` in which the recorder stores how many
+#: messages of a topic it was told it lost (the reader's ``message_lost`` QoS event).
+LOST_SUFFIX = ".lost"
 METADATA_VERSION = 9
 INFINITE_DURATION = (9223372036, 854775807)
 
@@ -373,3 +379,29 @@ def to_yaml(value) -> str:
     if _empty(value):
         return ("[]" if isinstance(value, list) else "{}") + "\n"
     return "\n".join(_lines(value, 0)) + "\n"
+
+
+def lost_key(topic: str) -> str:
+    """The custom_data key of the lost-message count of ``topic`` (an absolute name)."""
+    return f"{topic}{LOST_SUFFIX}"
+
+
+def lost_counts(custom_data: dict[str, str]) -> dict[str, int]:
+    """The recorder's lost-message counts per topic stored in a bag's custom_data.
+
+    Keys ``<topic>.lost`` with an absolute topic name (topic names hold no ``.``) and a
+    non-negative integer value; other keys, such as ``sim_node.<parameter>``, are not counts.
+    A topic without a key was not counted (a bag of another recorder, or an older one); a
+    count of 0 means none was lost.
+    """
+    counts = {}
+    for key, value in custom_data.items():
+        if not (key.startswith("/") and key.endswith(LOST_SUFFIX)):
+            continue
+        try:
+            count = int(str(value).strip())
+        except ValueError:
+            continue
+        if count >= 0:
+            counts[key[:-len(LOST_SUFFIX)]] = count
+    return dict(sorted(counts.items()))

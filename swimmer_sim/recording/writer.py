@@ -29,6 +29,7 @@ channel of the summary is also in the data section, as the MCAP specification re
 
 from __future__ import annotations
 
+import contextlib
 import datetime as _dt
 import os
 from dataclasses import dataclass
@@ -261,6 +262,19 @@ class BagWriter:
         return self._count
 
     # -- closing --------------------------------------------------------------------------------
+
+    def abort(self) -> None:
+        """Stop writing after a write error (a full disk, an I/O error): close the file without
+        a summary or metadata.yaml, which could not be written either. What reached the file
+        stays there for :func:`swimmer_sim.recording.repair.repair_bag`. Never raises."""
+        if self.closed:
+            return
+        self.closed = True
+        self._writer = None
+        stream, self._stream = self._stream, None
+        if stream is not None:
+            with contextlib.suppress(OSError):
+                stream.close()      # flushes what is buffered (may fail again), closes the fd
 
     def metadata(self) -> BagMetadata:
         """The bag metadata as it stands (what close() writes)."""

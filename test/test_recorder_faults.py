@@ -1,0 +1,280 @@
+"""The recorder under faults: messages lost before it reads them are counted, a SIGKILL loses
+at most the last ``flush_period`` of data, and a full disk stops it cleanly (issue 15).
+
+The expectations are independent of the recorder: what this test published (a known integer
+sequence, or sim_node's sample times t_k = t_0 + k / publish_rate), and the conservation
+published = recorded + counted as lost. Measured numbers are in docs/FAULTS.md.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import signal
+import subprocess
+import time
+
+import pytest
+import yaml
+from conftest import BIN, wait_for_nodes
+from test_recorder_node import NS, log_text, start_recorder, stop_recorder, wait_matched
+
+from swimmer_sim.recording.metadata import lost_counts, lost_key
+from swimmer_sim.recording.reader import open_bag
+from swimmer_sim.recording.repair import repair_bag
+
+pytestmark = pytest.mark.ros
+
+FLOOD = f"{NS}/flood"
+FLUSH_PERIOD = 0.2       # s, what start_recorder gives the recorder
+
+
+@pytest.fixture
+def ros_node(rclpy_context):
+    import rclpy
+
+    node = rclpy.create_node("fault_publisher", context=rclpy_context)
+    try:
+        yield node
+    finally:
+        node.destroy_node()
+
+
+def recorded_values(bag_dir) -> list[int]:
+    """The Int64 values recorded on FLOOD, in file order (a live or repaired file)."""
+    with open_bag(bag_dir) as bag:
+        return [m.message.data for m in bag.messages(topics=[FLOOD])]
+
+
+def live_custom_data(bag_dir) -> dict[str, str]:
+    """custom_data as the file being written holds it (its MCAP metadata records)."""
+    try:
+        with open_bag(bag_dir) as bag:
+            return dict(bag.metadata.custom_data)
+    except (OSError, ValueError):        # a record being written
+        return {}
+
+
+@pytest.mark.parametrize("reliability, stop", [("reliable", signal.SIGINT),
+                                               ("best_effort", signal.SIGKILL)],
+                         ids=["reliable-SIGINT", "best_effort-SIGKILL"])
+def test_recorder_counts_lost_messages(tmp_path, ros_env, ros_node, recorder_status,
+                                       validate_bag, reliability, stop):
+    """A burst far faster than the recorder reads, into a depth-1 writer history: the reader
+    is told of every message it lost (``message_lost``), so recorded + lost = published, in
+    ``recorder_status`` and in the bag; after SIGKILL the counts of the last flush survive
+    ``bag-repair``.
+
+    Reliable: the writer's keep-last history drops unacknowledged samples and tells the reader
+    (a GAP). Best effort: the reader notices a loss only at the next sample that arrives, so
+    after the burst single trailing messages are published until the count balances.
+    """
+    from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+    from std_msgs.msg import Int64
+
+    burst = 20000
+    proc = start_recorder(tmp_path, ros_env, "topics:=['flood']", "status_period:=0.2")
+    status = recorder_status(NS)
+    qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                     reliability=(ReliabilityPolicy.RELIABLE if reliability == "reliable"
+                                  else ReliabilityPolicy.BEST_EFFORT))
+    publisher = ros_node.create_publisher(Int64, FLOOD, qos)
+    published = 0
+
+    def balanced():
+        return status.count(FLOOD, "messages") + status.count(FLOOD, "lost") == published
+
+    try:
+        wait_matched([publisher], proc, status)
+        assert status.values[f"{FLOOD}.reliability"] == reliability
+        for value in range(burst):
+            publisher.publish(Int64(data=value))
+        published = burst
+        if reliability == "reliable":
+            status.wait(balanced, 30.0, [proc], "recorded + lost = published")
+        else:
+            for _ in range(30):
+                if settle(status, balanced, 1.0, proc):
+                    break
+                publisher.publish(Int64(data=published))
+                published += 1
+            assert balanced(), f"{status.describe([FLOOD])}, lost " \
+                f"{status.count(FLOOD, 'lost')}, published {published}"
+        recorded, lost = status.count(FLOOD, "messages"), status.count(FLOOD, "lost")
+        print(f"measured: {reliability}: published {published}, recorded {recorded}, "
+              f"lost {lost}")
+        assert lost > 0, "the burst lost nothing: it no longer tests loss"
+        assert "lost" in log_text(proc) and f"of {FLOOD}" in log_text(proc)
+        if stop == signal.SIGKILL:
+            # the counts reach the file at the next flush
+            wait_for_nodes([proc], lambda: live_custom_data(proc.bag).get(lost_key(FLOOD))
+                           == str(lost), 10.0, interval=0.05,
+                           message=lambda: f"{lost} lost in the file's custom_data "
+                                           f"({live_custom_data(proc.bag)})")
+    finally:
+        code = stop_recorder(proc, stop)
+    if stop == signal.SIGKILL:
+        assert code == -signal.SIGKILL
+        report = repair_bag(proc.bag)
+        assert report.repaired
+    else:
+        assert code == 0, log_text(proc)
+    values = recorded_values(proc.bag)
+    assert values == sorted(set(values)) and set(values) <= set(range(published))
+    with open_bag(proc.bag) as bag:
+        assert bag.complete
+        assert lost_counts(bag.metadata.custom_data) == {FLOOD: lost}
+    if stop == signal.SIGINT:
+        assert len(values) == recorded and len(values) + lost == published
+    else:
+        # the kill may cut the last chunk: never more than was recorded, and the bag still
+        # accounts for everything up to its last message (recorded or counted lost)
+        assert len(values) <= recorded and len(values) + lost >= values[-1] + 1
+    info = yaml.safe_load((proc.bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    assert info["custom_data"][lost_key(FLOOD)] == str(lost)
+    assert validate_bag(proc.bag) == {FLOOD: len(values)}
+
+
+def test_recorder_sigkill_loses_at_most_the_last_flush_period(tmp_path, ros_env, ros_node,
+                                                               recorder_status, validate_bag):
+    """A steady 500 Hz sequence, the recorder SIGKILLed while it runs: the repaired bag holds
+    exactly the first k messages published (no gap, no reordering), and those published
+    more than ``flush_period`` (+ a delivery margin) before the kill are among them."""
+    from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+    from std_msgs.msg import Int64
+
+    rate, margin = 500.0, 0.1     # Hz; s for delivery and the flush timer's own latency
+    proc = start_recorder(tmp_path, ros_env, "topics:=['flood']")
+    publisher = ros_node.create_publisher(
+        Int64, FLOOD, QoSProfile(history=HistoryPolicy.KEEP_ALL,
+                                 reliability=ReliabilityPolicy.RELIABLE))
+    sent_at: list[float] = []      # monotonic publish time of value i
+    killed_at = None
+    try:
+        wait_matched([publisher], proc, recorder_status(NS))
+        start = time.monotonic()
+        while killed_at is None or time.monotonic() < killed_at + 0.2:
+            due = int((time.monotonic() - start) * rate)
+            while len(sent_at) < due:
+                publisher.publish(Int64(data=len(sent_at)))
+                sent_at.append(time.monotonic())
+            if killed_at is None and len(sent_at) >= rate * 1.5:     # 1.5 s into the run
+                proc.send_signal(signal.SIGKILL)
+                killed_at = time.monotonic()
+            time.sleep(0.001)
+    finally:
+        code = stop_recorder(proc, signal.SIGKILL)
+    assert code == -signal.SIGKILL
+    report = repair_bag(proc.bag)
+    assert report.repaired
+    values = recorded_values(proc.bag)
+    assert values == list(range(len(values))), "not a gap-free prefix of what was published"
+    first_missing = len(values)
+    before = sum(1 for t in sent_at if t < killed_at - FLUSH_PERIOD - margin)
+    lost_span = killed_at - sent_at[first_missing]
+    print(f"measured: SIGKILL after {len(sent_at)} published ({sum(t < killed_at for t in sent_at)}"
+          f" before the kill), {len(values)} recovered, {lost_span:.3f} s lost")
+    assert len(values) >= before, (f"{len(values)} recovered, {before} were published more than "
+                                   f"{FLUSH_PERIOD + margin} s before the kill")
+    assert validate_bag(proc.bag) == {FLOOD: len(values)}
+
+
+def settle(status, predicate, timeout, proc) -> bool:
+    """Whether a status makes ``predicate`` true within ``timeout`` s."""
+    end = time.monotonic() + timeout
+    status.wait(lambda: predicate() or time.monotonic() > end, timeout + 5.0, [proc])
+    return predicate()
+
+
+def _private_tmpfs_prefix(size: str) -> list[str]:
+    """The command prefix that runs a shell in a private mount namespace (a user namespace
+    too when not root) where a ``size`` tmpfs can be mounted; fails if this machine has none."""
+    if shutil.which("unshare") is None:
+        pytest.fail("unshare (util-linux) is needed for the disk-full test", pytrace=False)
+    prefix = ["unshare", "-m"] if os.geteuid() == 0 else ["unshare", "-Urm"]
+    probe = subprocess.run([*prefix, "sh", "-c", f"mount -t tmpfs -o size={size} tmpfs /mnt"],
+                           capture_output=True, text=True, timeout=30)
+    assert probe.returncode == 0, (f"cannot mount a tmpfs in a private mount namespace with "
+                                   f"{' '.join(prefix)}: {probe.stderr.strip()}")
+    return prefix
+
+
+@pytest.mark.usefixtures("warm_kernels")
+def test_recorder_stops_cleanly_on_a_full_disk(tmp_path, ros_env, rclpy_context, start_node,
+                                               recorder_status, validate_bag):
+    """The bag on a 128 KiB tmpfs (private mount namespace) that sim_node's 200 Hz samples
+    fill: the recorder logs one error naming the bag and ENOSPC, says ERROR in its status and
+    exits with status 1 (no traceback); sim_node goes on publishing; the bag copied off the
+    full disk is repaired into a valid bag whose samples are gap-free, 1 / publish_rate apart.
+    """
+    import rclpy
+    from diagnostic_msgs.msg import DiagnosticStatus
+    from nav_msgs.msg import Odometry
+    from rclpy.executors import SingleThreadedExecutor
+
+    rate = 200.0
+    prefix = _private_tmpfs_prefix("128k")
+    disk, copied = tmp_path / "disk", tmp_path / "copied"
+    disk.mkdir()
+    copied.mkdir()
+    status = recorder_status(NS)
+    sim = start_node("sim_node", "-r", f"__ns:={NS}", "-p", f"publish_rate:={rate}",
+                     "-p", "drive_frequency:=2.0")
+    listener = rclpy.create_node("odom_listener", context=rclpy_context)
+    executor = SingleThreadedExecutor(context=rclpy_context)
+    executor.add_node(listener)
+    odom_count = [0]
+    listener.create_subscription(Odometry, f"{NS}/odom",
+                                 lambda _: odom_count.__setitem__(0, odom_count[0] + 1), 100)
+    spin = lambda t: executor.spin_once(timeout_sec=t)  # noqa: E731
+    bag = disk / "bag"
+    # The shell copies the bag off the private tmpfs once the recorder has exited: outside
+    # the namespace the mount does not exist.
+    script = (f"mount -t tmpfs -o size=128k tmpfs {disk} || exit 99; "
+              f"{BIN / 'recorder'} --ros-args -r __ns:={NS} -p output:={bag} "
+              f"-p flush_period:={FLUSH_PERIOD}; status=$?; cp -r {bag} {copied}/; exit $status")
+    recorder = subprocess.Popen([*prefix, "sh", "-c", script], env=ros_env, text=True,
+                                stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+    try:
+        wait_for_nodes([sim], lambda: recorder.poll() is not None, 60.0, spin=spin,
+                       message="the recorder to stop on the full disk")
+        output = recorder.stdout.read()
+        code = recorder.returncode
+        # sim_node keeps publishing after the recorder is gone
+        after_exit = odom_count[0]
+        wait_for_nodes([sim], lambda: odom_count[0] >= after_exit + int(rate / 2), 10.0,
+                       spin=spin, message="sim_node's odom after the recorder stopped")
+        status.wait(lambda: status.latest is not None
+                    and status.latest.level == DiagnosticStatus.ERROR, 5.0,
+                    message="the recorder's ERROR status")
+    finally:
+        if recorder.poll() is None:
+            recorder.kill()
+            recorder.wait(timeout=10)
+        recorder.stdout.close()
+        executor.shutdown(timeout_sec=1.0)
+        listener.destroy_node()
+    assert code == 1, output
+    errors = [line for line in output.splitlines() if "[ERROR]" in line]
+    assert len(errors) == 1 and f"cannot write the bag {bag}" in errors[0], output
+    assert "No space left on device" in errors[0] and "ENOSPC" in errors[0]
+    assert "Traceback" not in output, output
+    assert status.latest.message == "write error"
+    assert status.values["error"] == errors[0].split(": ", 1)[1].removesuffix(
+        "; recording stopped")
+    sim_code, sim_output = sim.stop()
+    assert sim_code == 0, sim_output
+
+    repaired = copied / "bag"
+    report = repair_bag(repaired)
+    assert report.repaired
+    with open_bag(repaired) as salvaged:
+        assert salvaged.complete
+        stamps = [m.message.header.stamp.sec * 1_000_000_000 + m.message.header.stamp.nanosec
+                  for m in salvaged.messages(topics=[f"{NS}/odom"])]
+        counts = {name: t.message_count for name, t in salvaged.topics.items()}
+    assert len(stamps) > 10
+    assert {b - a for a, b in zip(stamps, stamps[1:], strict=False)} == {round(1e9 / rate)}
+    print(f"measured: disk full: exit {code}, {sum(counts.values())} messages recovered "
+          f"({counts}), sim_node published {odom_count[0]} odom in all")
+    assert validate_bag(repaired) == counts

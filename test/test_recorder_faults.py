@@ -218,15 +218,6 @@ def test_recorder_stops_cleanly_on_a_full_disk(tmp_path, ros_env, rclpy_context,
     disk.mkdir()
     copied.mkdir()
     status = recorder_status(NS)
-    sim = start_node("sim_node", "-r", f"__ns:={NS}", "-p", f"publish_rate:={rate}",
-                     "-p", "drive_frequency:=2.0")
-    listener = rclpy.create_node("odom_listener", context=rclpy_context)
-    executor = SingleThreadedExecutor(context=rclpy_context)
-    executor.add_node(listener)
-    odom_count = [0]
-    listener.create_subscription(Odometry, f"{NS}/odom",
-                                 lambda _: odom_count.__setitem__(0, odom_count[0] + 1), 100)
-    spin = lambda t: executor.spin_once(timeout_sec=t)  # noqa: E731
     bag = disk / "bag"
     # The shell copies the bag off the private tmpfs once the recorder has exited: outside
     # the namespace the mount does not exist.
@@ -235,18 +226,25 @@ def test_recorder_stops_cleanly_on_a_full_disk(tmp_path, ros_env, rclpy_context,
               f"-p flush_period:={FLUSH_PERIOD}; status=$?; cp -r {bag} {copied}/; exit $status")
     recorder = subprocess.Popen([*prefix, "sh", "-c", script], env=ros_env, text=True,
                                 stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+    listener = rclpy.create_node("odom_listener", context=rclpy_context)
+    executor = SingleThreadedExecutor(context=rclpy_context)
+    executor.add_node(listener)
     try:
-        wait_for_nodes([sim], lambda: recorder.poll() is not None, 60.0, spin=spin,
-                       message="the recorder to stop on the full disk")
+        # the status probe is matched (and so gets the last status) before the disk fills
+        status.wait(lambda: status.latest is not None, 30.0, [recorder], "the first status")
+        sim = start_node("sim_node", "-r", f"__ns:={NS}", "-p", f"publish_rate:={rate}",
+                         "-p", "drive_frequency:=2.0")
+        status.wait(lambda: recorder.poll() is not None, 60.0, [sim],
+                    "the recorder to stop on the full disk")
         output = recorder.stdout.read()
         code = recorder.returncode
-        # sim_node keeps publishing after the recorder is gone
-        after_exit = odom_count[0]
-        wait_for_nodes([sim], lambda: odom_count[0] >= after_exit + int(rate / 2), 10.0,
-                       spin=spin, message="sim_node's odom after the recorder stopped")
-        status.wait(lambda: status.latest is not None
-                    and status.latest.level == DiagnosticStatus.ERROR, 5.0,
-                    message="the recorder's ERROR status")
+        # sim_node goes on: a subscription made now (volatile) gets only later samples
+        odom_count = [0]
+        listener.create_subscription(Odometry, f"{NS}/odom",
+                                     lambda _: odom_count.__setitem__(0, odom_count[0] + 1), 100)
+        wait_for_nodes([sim], lambda: odom_count[0] >= rate / 2, 10.0,
+                       spin=lambda t: executor.spin_once(timeout_sec=t),
+                       message="sim_node's odom after the recorder stopped")
     finally:
         if recorder.poll() is None:
             recorder.kill()
@@ -254,6 +252,7 @@ def test_recorder_stops_cleanly_on_a_full_disk(tmp_path, ros_env, rclpy_context,
         recorder.stdout.close()
         executor.shutdown(timeout_sec=1.0)
         listener.destroy_node()
+    assert status.latest.level == DiagnosticStatus.ERROR
     assert code == 1, output
     errors = [line for line in output.splitlines() if "[ERROR]" in line]
     assert len(errors) == 1 and f"cannot write the bag {bag}" in errors[0], output
@@ -276,5 +275,5 @@ def test_recorder_stops_cleanly_on_a_full_disk(tmp_path, ros_env, rclpy_context,
     assert len(stamps) > 10
     assert {b - a for a, b in zip(stamps, stamps[1:], strict=False)} == {round(1e9 / rate)}
     print(f"measured: disk full: exit {code}, {sum(counts.values())} messages recovered "
-          f"({counts}), sim_node published {odom_count[0]} odom in all")
+          f"({counts}); {odom_count[0]} odom received from sim_node after the recorder exited")
     assert validate_bag(repaired) == counts

@@ -18,7 +18,13 @@ import pytest
 import yaml
 
 from swimmer_sim.cli import main as cli_main
-from swimmer_sim.recording.metadata import BagMetadata, QosProfile, dump_qos_profiles
+from swimmer_sim.recording.metadata import (
+    BagMetadata,
+    QosProfile,
+    dump_qos_profiles,
+    lost_counts,
+    lost_key,
+)
 from swimmer_sim.recording.reader import open_bag, read_messages, scan_mcap
 from swimmer_sim.recording.repair import repair_bag
 from swimmer_sim.recording.schemas import DELIMITER, message_definition, type_hash
@@ -360,6 +366,43 @@ def test_cli_bag_info_and_bag_repair(tmp_path, sample_bag, capsys):
     assert "argument BAG" in capsys.readouterr().err
 
 
+def test_lost_counts_are_the_topic_keys_of_custom_data():
+    custom = {"/a/odom.lost": "3", "/clock.lost": " 0 ", "sim_node.lost": "5",
+              "/b.lost": "many", "/c.lost": "-1", "/d": "7"}
+    assert lost_counts(custom) == {"/a/odom": 3, "/clock": 0}
+    assert lost_key("/a/odom") == "/a/odom.lost"
+
+
+def test_loss_counts_survive_a_kill_and_show_in_bag_info(tmp_path, capsys, validate_bag):
+    """The counts the recorder stores with update_custom_data (an MCAP metadata record) are in
+    the file cut after the last flush, and bag-repair puts them into metadata.yaml."""
+    from rclpy.serialization import serialize_message
+    from std_msgs.msg import Float64
+
+    writer = BagWriter(tmp_path / "live", custom_data={"swimmer.fluid": "power"}).open()
+    writer.add_topic("/goal", "std_msgs/msg/Float64")
+    writer.add_topic("/odom", "std_msgs/msg/Float64")
+    for i in range(20):
+        writer.write("/goal", serialize_message(Float64(data=float(i))), 1000 * i)
+    writer.update_custom_data({lost_key("/goal"): "4", lost_key("/odom"): "0"})
+    writer.flush()
+    data = writer.mcap_path.read_bytes()
+    writer.abort()          # what a write error leaves: no summary, no metadata.yaml
+    assert not (writer.path / "metadata.yaml").exists()
+    killed = tmp_path / "killed"
+    killed.mkdir()
+    (killed / "killed_0.mcap").write_bytes(data)
+    assert repair_bag(killed).message_count == 20
+    info = yaml.safe_load((killed / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    assert info["custom_data"] == {"swimmer.fluid": "power", "/goal.lost": "4",
+                                   "/odom.lost": "0"}
+    assert cli_main(["bag-info", str(killed)]) == 0
+    out = capsys.readouterr().out
+    assert "Lost messages:     4 (/goal: 4)" in out
+    assert "Custom data:       swimmer.fluid=power\n" in out + "\n"
+    assert validate_bag(killed) == {"/goal": 20}
+
+
 # --- tables and analysis -------------------------------------------------------------------------
 
 def test_tables_from_sample_bag(sample_bag):
@@ -414,7 +457,8 @@ def _analysis_bag(path, params):
             msgs.append(("/cycle", "geometry_msgs/msg/Vector3Stamped", cycle, round(t * 1e9)))
     write_sample_bag(path, sorted(msgs, key=lambda m: m[3]),
                      custom_data={"swimmer.fluid": "power", "swimmer.beta": "1.5",
-                                  "swimmer.m1": "0.01"})
+                                  "swimmer.m1": "0.01", lost_key("/odom"): "2",
+                                  lost_key("/clock"): "0"})
 
 
 def test_analyze_cli_table_and_figure(tmp_path, capsys):
@@ -435,6 +479,8 @@ def test_analyze_cli_table_and_figure(tmp_path, capsys):
     assert cli_main(["analyze", str(bag), "--plot", str(figure), "--csv", str(csv)]) == 0
     out = capsys.readouterr().out
     assert "swimmer: power, beta 1.5, m1 = 0.01 kg" in out and "cycles: 7" in out
+    assert analysis.lost == {"/clock": 0, "/odom": 2}
+    assert "messages lost by the recorder: 2 (/odom: 2)" in out
     rows = [line for line in out.splitlines() if line.strip().split(" ")[0].isdigit()]
     assert len(rows) == 7
     assert figure.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

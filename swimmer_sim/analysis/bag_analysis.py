@@ -18,6 +18,9 @@ fluid, m1 = 2^-8 kg, m2 = 10 m1, mu2 = mu1 / 10, amplitude 1 m, contraction rati
 overridden by the bag's metadata ``custom_data``: ``sim_node.<name>`` (the recorder copies
 sim_node's parameters there when it appears) and then ``swimmer.<name>`` (the recorder's
 ``custom_data`` parameter), and finally by explicit values (``swimmer-sim analyze`` options).
+
+:attr:`BagAnalysis.lost` holds the recorder's counts of messages it lost per topic
+(custom_data ``<topic>.lost``): a table of a run with losses has gaps the bag cannot show.
 """
 
 from __future__ import annotations
@@ -35,6 +38,7 @@ from ..physics import (
     make_drag,
     periodic_orbit,
 )
+from ..recording.metadata import lost_counts
 from ..recording.reader import Bag, open_bag
 from ..recording.tables import com_trajectory, cycle_table, frequency_timeline
 
@@ -160,6 +164,8 @@ class BagAnalysis:
     cycles: np.ndarray            # CYCLE_DTYPE
     predicted: np.ndarray         # per cycle, predicted net displacement (m)
     predictions: dict[float, float] = field(default_factory=dict)  # frequency -> displacement
+    #: messages the recorder lost, per topic ({}: the bag has no counts)
+    lost: dict[str, int] = field(default_factory=dict)
 
     def table(self) -> np.ndarray:
         """The per-cycle table with a ``predicted`` column (m)."""
@@ -194,6 +200,7 @@ def analyze_bag(bag, params: SwimmerParams | None = None, *, namespace: str | No
         timeline = frequency_timeline(bag, namespace)
         trajectory = com_trajectory(bag, namespace)
         cycles = cycle_table(bag, namespace)
+        lost = lost_counts(bag.metadata.custom_data)
     finally:
         if owned:
             bag.close()
@@ -209,7 +216,7 @@ def analyze_bag(bag, params: SwimmerParams | None = None, *, namespace: str | No
         predicted = np.array([predictions.get(_key(f), np.nan) if math.isfinite(f) else np.nan
                               for f in snapped])
     return BagAnalysis(params=params, timeline=timeline, trajectory=trajectory, cycles=cycles,
-                       predicted=predicted, predictions=predictions)
+                       predicted=predicted, predictions=predictions, lost=lost)
 
 
 def format_table(analysis: BagAnalysis) -> str:

@@ -12,6 +12,9 @@ as in ``swimmer-sim orbit``), replaced by those stored in the bag's custom_data:
 copies sim_node's parameters there as ``sim_node.<name>``, and ``swimmer.<name>`` entries can be
 given with ``-p "custom_data:=['swimmer.fluid=synovial', 'swimmer.m1=0.01']"``; replaced by
 the options given here.
+
+When the bag holds the recorder's loss counts, the messages it lost are printed before the
+table (a cycle with lost samples may be missing or mismeasured).
 """
 
 from __future__ import annotations
@@ -23,6 +26,7 @@ from ..analysis.bag_analysis import SwimmerParams, analyze_bag, format_table, pl
 from ..physics import BIOFLUID_PRESETS, FLUID_NAMES
 from ..recording.reader import open_bag
 from ._common import finite_float, positive_float
+from .bag_info import format_lost
 
 NAME = "analyze"
 HELP = "per-cycle table of a recorded run against the offline prediction; --plot for a figure"
@@ -100,6 +104,8 @@ def run(args) -> int:
     if analysis.predictions:
         print("predicted net displacement per cycle: " + ", ".join(
             f"{f:g} Hz: {d:+.6e} m" for f, d in sorted(analysis.predictions.items())))
+    if analysis.lost:
+        print(f"messages lost by the recorder: {format_lost(analysis.lost)}")
     print(f"cycles: {analysis.cycles.size}")
     print(format_table(analysis))
     if args.csv:

@@ -2,7 +2,9 @@
 
 The layout follows ``ros2 bag info``. BAG is a bag directory or a ``.mcap`` file. A file
 without its summary (a recorder killed with SIGKILL) is read as far as it is intact and the
-output says so; ``swimmer-sim bag-repair`` makes it complete.
+output says so; ``swimmer-sim bag-repair`` makes it complete. ``Lost messages`` is the
+recorder's count of messages it was told it lost (custom_data ``<topic>.lost``, shown there
+instead of under ``Custom data``), when the bag has counts.
 """
 
 from __future__ import annotations
@@ -10,6 +12,7 @@ from __future__ import annotations
 import datetime as _dt
 from pathlib import Path
 
+from ..recording.metadata import LOST_SUFFIX, lost_counts
 from ..recording.reader import open_bag
 
 NAME = "bag-info"
@@ -39,6 +42,13 @@ def format_time(ns: int) -> str:
     sec, nsec = divmod(int(ns), 1_000_000_000)
     stamp = _dt.datetime.fromtimestamp(sec).strftime("%b %e %Y %H:%M:%S")
     return f"{stamp}.{nsec:09d} ({sec}.{nsec:09d})"
+
+
+def format_lost(counts: dict[str, int]) -> str:
+    """``N`` (the sum), then the topics that lost any: ``3 (/a: 1, /b: 2)``."""
+    lossy = ", ".join(f"{topic}: {n}" for topic, n in counts.items() if n)
+    total = sum(counts.values())
+    return f"{total} ({lossy})" if lossy else f"{total}"
 
 
 def info_text(path) -> str:
@@ -75,9 +85,14 @@ def info_text(path) -> str:
                          f"read {format_size(bag.salvaged_bytes)} intact, "
                          f"{format_size(bag.lost_bytes)} unreadable at the end. "
                          f"Run: swimmer-sim bag-repair {Path(path)}")
-        if meta.custom_data:
+        lost = lost_counts(meta.custom_data)
+        if lost:
+            lines.append(f"{'Lost messages:':<19}{format_lost(lost)}")
+        custom = {k: v for k, v in meta.custom_data.items()
+                  if not (k.endswith(LOST_SUFFIX) and k[:-len(LOST_SUFFIX)] in lost)}
+        if custom:
             lines.append(f"{'Custom data:':<19}" + ", ".join(
-                f"{k}={v}" for k, v in sorted(meta.custom_data.items())))
+                f"{k}={v}" for k, v in sorted(custom.items())))
     return "\n".join(lines)
 
 
@@ -94,4 +109,4 @@ def run(args) -> int:
     return 0
 
 
-__all__ = ["NAME", "HELP", "add_arguments", "run", "info_text"]
+__all__ = ["NAME", "HELP", "add_arguments", "run", "info_text", "format_lost"]

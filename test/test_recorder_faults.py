@@ -153,15 +153,15 @@ def test_recorder_sigkill_loses_at_most_the_last_flush_period(tmp_path, ros_env,
     try:
         wait_matched([publisher], proc, recorder_status(NS))
         start = time.monotonic()
-        while killed_at is None or time.monotonic() < killed_at + 0.2:
+        while killed_at is None:
             due = int((time.monotonic() - start) * rate)
             while len(sent_at) < due:
                 publisher.publish(Int64(data=len(sent_at)))
                 sent_at.append(time.monotonic())
-            if killed_at is None and len(sent_at) >= rate * 1.5:     # 1.5 s into the run
+            if len(sent_at) >= rate * 1.5:         # 1.5 s into the run, while it records
                 proc.send_signal(signal.SIGKILL)
                 killed_at = time.monotonic()
-            time.sleep(0.001)
+            time.sleep(0.001)                      # pacing the 500 Hz, not waiting on a state
     finally:
         code = stop_recorder(proc, signal.SIGKILL)
     assert code == -signal.SIGKILL
@@ -171,9 +171,9 @@ def test_recorder_sigkill_loses_at_most_the_last_flush_period(tmp_path, ros_env,
     assert values == list(range(len(values))), "not a gap-free prefix of what was published"
     first_missing = len(values)
     before = sum(1 for t in sent_at if t < killed_at - FLUSH_PERIOD - margin)
-    lost_span = killed_at - sent_at[first_missing]
-    print(f"measured: SIGKILL after {len(sent_at)} published ({sum(t < killed_at for t in sent_at)}"
-          f" before the kill), {len(values)} recovered, {lost_span:.3f} s lost")
+    lost_span = killed_at - sent_at[first_missing] if first_missing < len(sent_at) else 0.0
+    print(f"measured: SIGKILL after {len(sent_at)} published, {len(values)} recovered, "
+          f"{lost_span:.3f} s lost")
     assert len(values) >= before, (f"{len(values)} recovered, {before} were published more than "
                                    f"{FLUSH_PERIOD + margin} s before the kill")
     assert validate_bag(proc.bag) == {FLOOD: len(values)}

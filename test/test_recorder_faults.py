@@ -277,3 +277,66 @@ def test_recorder_stops_cleanly_on_a_full_disk(tmp_path, ros_env, rclpy_context,
     print(f"measured: disk full: exit {code}, {sum(counts.values())} messages recovered "
           f"({counts}); {odom_count[0]} odom received from sim_node after the recorder exited")
     assert validate_bag(repaired) == counts
+
+
+def test_recorder_write_error_is_one_logged_reason_and_an_error_status(tmp_path, rclpy_context,
+                                                                        monkeypatch):
+    """An I/O error in a flush (EIO here; ENOSPC in the test above): exit_status 1, the bag
+    closed without a summary, ERROR / ``write error`` with the path and the errno text."""
+    import errno
+
+    from diagnostic_msgs.msg import DiagnosticStatus
+    from rclpy.parameter import Parameter
+
+    from swimmer_sim.nodes.recorder import WRITE_ERROR_STATUS, Recorder
+
+    recorder = Recorder(context=rclpy_context, parameter_overrides=[
+        Parameter("output", value=str(tmp_path / "bag")), Parameter("topics", value=["/x"])])
+    errors = []
+    monkeypatch.setattr(recorder.get_logger(), "error", errors.append, raising=False)
+    try:
+        assert recorder.exit_status is None
+
+        def failing_flush():
+            raise OSError(errno.EIO, os.strerror(errno.EIO))
+
+        monkeypatch.setattr(recorder.writer, "flush", failing_flush)
+        recorder.flush()
+        recorder.flush()                    # a second failure is not logged again
+        assert recorder.exit_status == WRITE_ERROR_STATUS and recorder.writer.closed
+        expected = f"cannot write the bag {tmp_path / 'bag'}: Input/output error (EIO)"
+        assert errors == [f"{expected}; recording stopped"]
+        status = recorder.status()
+        assert (status.level, status.message) == (DiagnosticStatus.ERROR, "write error")
+        assert {kv.key: kv.value for kv in status.values}["error"] == expected
+        assert recorder.close_bag() is None
+        assert not (tmp_path / "bag" / "metadata.yaml").exists()
+    finally:
+        recorder.destroy_node()
+
+
+def test_run_node_returns_the_exit_status_a_callback_sets():
+    """run_node's loop ends when the node sets ``exit_status`` and returns it, after
+    ``destroy()`` (the recorder's path after a write error)."""
+    import rclpy
+    from rclpy.node import Node
+
+    from swimmer_sim.nodes.running import run_node
+
+    class Failing:
+        def __init__(self):
+            self.node = Node("failing_node")
+            self.exit_status = None
+            self.destroyed = False
+            self.node.create_timer(0.01, self.fail)
+
+        def fail(self):
+            self.exit_status = 7
+
+        def destroy(self):
+            self.destroyed = True
+            self.node.destroy_node()
+
+    built = []
+    assert run_node("failing_node", lambda: built.append(Failing()) or built[0], args=[]) == 7
+    assert built[0].destroyed and not rclpy.ok()

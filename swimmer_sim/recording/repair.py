@@ -1,9 +1,9 @@
 """Repair a bag whose recorder was killed: rebuild the MCAP summary and metadata.yaml.
 
-A recorder stopped by SIGKILL (or a power cut, or a full disk) leaves ``<name>_0.mcap`` without
-its summary section and footer, and no ``metadata.yaml``. The chunks written before the kill are
-intact (the recorder flushes a chunk at least every ``flush_period`` s), and
-:func:`repair_bag`:
+A recorder stopped by SIGKILL (or a power cut, or a full disk: ``BagWriter.abort``) leaves
+``<name>_0.mcap`` without its summary section and footer, and no ``metadata.yaml``. The chunks
+written before the kill are intact (the recorder flushes a chunk at least every ``flush_period``
+s), and :func:`repair_bag`:
 
 1. scans each ``.mcap`` of the bag up to the first incomplete or corrupt record
    (:func:`swimmer_sim.recording.reader.scan_mcap`; chunk CRCs are checked);
@@ -11,7 +11,9 @@ intact (the recorder flushes a chunk at least every ``flush_period`` s), and
    and every salvaged message, bytes and times unchanged, into a new complete file
    (chunk indexes, statistics, the ``rosbag2`` metadata record) that replaces the original;
    the original is kept beside it as ``<name>_0.mcap.truncated`` unless ``backup=False``;
-3. writes ``metadata.yaml`` (keeping ``custom_data`` of an existing one).
+3. writes ``metadata.yaml`` (keeping ``custom_data`` of an existing one; otherwise the last
+   MCAP ``custom_data`` record of the file: the sim_node parameters and the recorder's loss
+   counts ``<topic>.lost`` as of its last flush).
 
 A complete file is left untouched; a missing metadata.yaml is still (re)written. From the
 command line: ``swimmer-sim bag-repair BAG``. Without repairing, :mod:`.reader` reads the same

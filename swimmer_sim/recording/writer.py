@@ -21,10 +21,13 @@ are intact; :func:`swimmer_sim.recording.repair.repair_bag` rebuilds the summary
 metadata.yaml of such a file, and :mod:`swimmer_sim.recording.reader` reads it even unrepaired.
 
 ``custom_data`` (metadata.yaml) is also written as an MCAP metadata record ``custom_data``
-whenever it changes, so it survives a SIGKILL. Channels are registered lazily, before the first
-message of a topic (or at close for topics that never got a message, in a last chunk of their
-own), so a channel record always precedes its messages in the same chunk, and every schema and
-channel of the summary is also in the data section, as the MCAP specification requires.
+whenever it changes, so it survives a SIGKILL (the recorder keeps its loss counts there). After
+a write error :meth:`BagWriter.abort` closes the file as it is, for ``bag-repair``.
+
+Channels are registered lazily, before the first message of a topic (or at close for topics that
+never got a message, in a last chunk of their own), so a channel record always precedes its
+messages in the same chunk, and every schema and channel of the summary is also in the data
+section, as the MCAP specification requires.
 """
 
 from __future__ import annotations

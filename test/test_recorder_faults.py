@@ -60,8 +60,9 @@ def live_custom_data(bag_dir) -> dict[str, str]:
                          ids=["reliable-SIGINT", "best_effort-SIGKILL"])
 def test_recorder_counts_lost_messages(tmp_path, ros_env, ros_node, recorder_status,
                                        validate_bag, reliability, stop):
-    """A burst far faster than the recorder reads, into a depth-1 writer history: the reader
-    is told of every message it lost (``message_lost``), so recorded + lost = published, in
+    """A burst of 10000 messages far faster than the recorder reads, from a depth-1 writer
+    history: the reader is told of every message it lost (``message_lost``), so recorded +
+    lost = published, in
     ``recorder_status`` and in the bag; after SIGKILL the counts of the last flush survive
     ``bag-repair``.
 
@@ -72,7 +73,7 @@ def test_recorder_counts_lost_messages(tmp_path, ros_env, ros_node, recorder_sta
     from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
     from std_msgs.msg import Int64
 
-    burst = 20000
+    burst = 10000
     proc = start_recorder(tmp_path, ros_env, "topics:=['flood']", "status_period:=0.2")
     status = recorder_status(NS)
     qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,

@@ -62,9 +62,8 @@ def test_recorder_counts_lost_messages(tmp_path, ros_env, ros_node, recorder_sta
                                        validate_bag, reliability, stop):
     """A burst of 10000 messages far faster than the recorder reads, from a depth-1 writer
     history: the reader is told of every message it lost (``message_lost``), so recorded +
-    lost = published, in
-    ``recorder_status`` and in the bag; after SIGKILL the counts of the last flush survive
-    ``bag-repair``.
+    lost = published, in ``recorder_status`` and in the bag; after SIGKILL the counts of the
+    last flush survive ``bag-repair``.
 
     Reliable: the writer's keep-last history drops unacknowledged samples and tells the reader
     (a GAP). Best effort: the reader notices a loss only at the next sample that arrives, so

@@ -340,3 +340,14 @@ def test_run_node_returns_the_exit_status_a_callback_sets():
     built = []
     assert run_node("failing_node", lambda: built.append(Failing()) or built[0], args=[]) == 7
     assert built[0].destroyed and not rclpy.ok()
+
+
+def test_recorder_refuses_an_existing_bag_with_one_line(tmp_path, start_node):
+    """A bag is never overwritten: exit status 2 and one line naming the parameter."""
+    (tmp_path / "bag").mkdir()
+    proc = start_node("recorder", "-p", f"output:={tmp_path / 'bag'}")
+    proc.wait(timeout=60)                  # it exits by itself
+    code, output = proc.stop()
+    assert code == 2, output
+    assert output.strip() == (f"recorder: error: parameter 'output': bag directory "
+                              f"{tmp_path / 'bag'} exists already, not overwriting")

@@ -177,8 +177,8 @@ class Recorder(Node):
         except ValueError as exc:          # the compression name
             raise ParameterError("compression", str(exc)) from None
         except OSError as exc:             # exists already, not writable, disk full
-            raise ParameterError("output", f"cannot create the bag {output}: "
-                                           f"{exc.strerror or exc}") from None
+            raise ParameterError("output", str(exc) if exc.strerror is None else
+                                 f"cannot create the bag {output}: {exc.strerror}") from None
         #: None while recording; the process exit status once recording cannot go on
         #: (read by :func:`.running.run_node`).
         self.exit_status: int | None = None

@@ -21,14 +21,18 @@ are intact; :func:`swimmer_sim.recording.repair.repair_bag` rebuilds the summary
 metadata.yaml of such a file, and :mod:`swimmer_sim.recording.reader` reads it even unrepaired.
 
 ``custom_data`` (metadata.yaml) is also written as an MCAP metadata record ``custom_data``
-whenever it changes, so it survives a SIGKILL. Channels are registered lazily, before the first
-message of a topic (or at close for topics that never got a message, in a last chunk of their
-own), so a channel record always precedes its messages in the same chunk, and every schema and
-channel of the summary is also in the data section, as the MCAP specification requires.
+whenever it changes, so it survives a SIGKILL (the recorder keeps its loss counts there). After
+a write error :meth:`BagWriter.abort` closes the file as it is, for ``bag-repair``.
+
+Channels are registered lazily, before the first message of a topic (or at close for topics that
+never got a message, in a last chunk of their own), so a channel record always precedes its
+messages in the same chunk, and every schema and channel of the summary is also in the data
+section, as the MCAP specification requires.
 """
 
 from __future__ import annotations
 
+import contextlib
 import datetime as _dt
 import os
 from dataclasses import dataclass
@@ -261,6 +265,19 @@ class BagWriter:
         return self._count
 
     # -- closing --------------------------------------------------------------------------------
+
+    def abort(self) -> None:
+        """Stop writing after a write error (a full disk, an I/O error): close the file without
+        a summary or metadata.yaml, which could not be written either. What reached the file
+        stays there for :func:`swimmer_sim.recording.repair.repair_bag`. Never raises."""
+        if self.closed:
+            return
+        self.closed = True
+        self._writer = None
+        stream, self._stream = self._stream, None
+        if stream is not None:
+            with contextlib.suppress(OSError):
+                stream.close()      # flushes what is buffered (may fail again), closes the fd
 
     def metadata(self) -> BagMetadata:
         """The bag metadata as it stands (what close() writes)."""

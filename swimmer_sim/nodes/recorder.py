@@ -84,13 +84,15 @@ from rclpy.signals import SignalHandlerOptions
 from ..recording.metadata import QosProfile
 from ..recording.writer import DEFAULT_CHUNK_SIZE, BagWriter, default_bag_path
 
-__all__ = ["Recorder", "DEFAULT_TOPICS", "STATUS_TOPIC", "main"]
+__all__ = ["Recorder", "DEFAULT_TOPICS", "STATUS_TOPIC", "PROGRESS_TOPIC", "main"]
 
 DEFAULT_TOPICS = ["drive_frequency", "odom", "joint_states", "cycle", "goal", "steer_status",
                   "/clock"]
 
 #: The recorder's status topic (relative: in the recorder's namespace).
 STATUS_TOPIC = "recorder_status"
+#: The recorder's progress topic (relative), what a simulation paces on (sim_node pace_on).
+PROGRESS_TOPIC = "recorder_progress"
 
 
 def _duration_pair(duration) -> tuple[int, int]:
@@ -187,6 +189,14 @@ class Recorder(Node):
             "status_period", 1.0,
             ParameterDescriptor(description="publish recorder_status at least this often, s "
                                             "(> 0), besides on every change"))
+        self.declare_parameter(
+            "progress_period", 0.05,
+            ParameterDescriptor(description="publish recorder_progress at least this often, s "
+                                            "(> 0)"))
+        self.declare_parameter(
+            "progress_messages", 16,
+            ParameterDescriptor(description="publish recorder_progress after this many "
+                                            "recorded messages (> 0)"))
 
         topics = list(self.get_parameter("topics").value or [])
         if not topics:
@@ -232,6 +242,7 @@ class Recorder(Node):
             QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST,
                        reliability=ReliabilityPolicy.RELIABLE,
                        durability=DurabilityPolicy.TRANSIENT_LOCAL))
+        self._start_progress()
         self.get_logger().info(
             f"recording {', '.join(self.topics)} to {self.writer.path.resolve()}")
         # Steady-clock timers: with use_sim_time the node clock stands still without /clock.
@@ -388,6 +399,9 @@ class Recorder(Node):
         self.writer.write(topic, data, now, source, sequence)
         if self.writer.topics[topic].message_count == 1:
             self._status_changed()
+        self._progress_due -= 1
+        if self._progress_due <= 0:
+            self.publish_progress()
 
     # -- status ---------------------------------------------------------------------------------
 
@@ -440,6 +454,45 @@ class Recorder(Node):
         with every message)."""
         if self._status_key != self._matching_key():
             self.publish_status()
+
+    # -- progress -------------------------------------------------------------------------------
+
+    def _start_progress(self) -> None:
+        """``recorder_progress``: the recorded count per topic, often enough to pace on."""
+        period = float(self.get_parameter("progress_period").value)
+        every = int(self.get_parameter("progress_messages").value)
+        if not period > 0:
+            raise ValueError(f"parameter progress_period: must be > 0, got {period}")
+        if every <= 0:
+            raise ValueError(f"parameter progress_messages: must be > 0, got {every}")
+        self._progress_every = self._progress_due = every
+        # Volatile: a pacing simulation needs counts from now on, not an old latched one.
+        self._progress_pub = self.create_publisher(
+            DiagnosticStatus, PROGRESS_TOPIC,
+            QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST,
+                       reliability=ReliabilityPolicy.RELIABLE))
+        self._progress_msg = DiagnosticStatus(name=self.get_fully_qualified_name())
+        self._progress_timer = self.create_timer(period, self.publish_progress,
+                                                 clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+    def publish_progress(self) -> None:
+        """Publish ``recorder_progress`` (while the bag is open): ``values`` ``messages`` (in
+        all) and per wanted topic ``<topic>.messages`` (recorded) and
+        ``<topic>.matched_publishers``, numbers as decimal text."""
+        self._progress_due = self._progress_every
+        if self.writer.closed:
+            return
+        recorded = self.writer.topics
+        values = [KeyValue(key="messages", value=str(self.writer.message_count))]
+        for topic in self.topics:
+            info = recorded.get(topic)
+            values.append(KeyValue(key=f"{topic}.messages",
+                                   value=str(info.message_count if info else 0)))
+            values.append(KeyValue(key=f"{topic}.matched_publishers",
+                                   value=str(self._state[topic].matched_publishers)))
+        msg = self._progress_msg
+        msg.values = values
+        self._progress_pub.publish(msg)
 
     def close_bag(self):
         """Finish the bag; safe to call more than once."""

@@ -2,62 +2,10 @@
 
 Run ``ros2 run swimmer_sim sim_node --ros-args --params-file config/synovial.yaml`` (system ROS 2
 Jazzy, after ``colcon build``), or ``sim_node`` / ``python -m swimmer_sim.nodes.sim_node`` in
-the project's venv. The physics is :class:`~swimmer_sim.physics.stepper.SwimmerStepper`; this
-node only reads parameters, forwards commands and publishes.
-
-Topics (relative names, so a namespace gives many swimmers)
-------------------------------------------------------------
-- sub ``drive_frequency`` (std_msgs/Float64, Hz; reliable, depth 10). A new frequency takes
-  effect at the next cycle boundary; 0 finishes the cycle and then holds r = 0; during a hold a
-  positive frequency starts a cycle at once. NaN, infinities, negative values and values above
-  ``max_frequency`` are refused with a warning naming the value; the last valid frequency stays
-  in force. A command equal to the frequency requested last changes nothing and is not logged
-  (steer_node sends its command again to every subscription that matches late).
-- pub ``odom`` (nav_msgs/Odometry): ``pose.pose.position.x`` = COM position x (m),
-  ``twist.twist.linear.x`` = COM velocity (m/s), identity orientation, zero covariances,
-  ``header.frame_id`` ``odom``, ``child_frame_id`` ``base_link``.
-- pub ``joint_states`` (sensor_msgs/JointState): one joint ``shape``: ``position`` = r (m),
-  ``velocity`` = r' (m/s), ``effort`` = actuator force f (N, the plant-inversion force).
-- pub ``cycle`` (geometry_msgs/Vector3Stamped), once per completed cycle: ``header.stamp`` =
-  simulation time of the cycle's START, ``header.frame_id`` ``odom``, ``vector.x`` = net COM
-  displacement of the cycle (m), ``vector.y`` = its period (s), ``vector.z`` = the COM velocity
-  at its end (m/s; the mean speed is x / y). Published when the cycle completes, before the
-  state sample at or after its end. A cycle cut short by ``reset`` is not reported.
-- pub ``/clock`` (rosgraph_msgs/Clock) when ``publish_clock`` is true, with every state sample
-  (an absolute name: with several swimmers in namespaces, let only one publish it).
-
-State topics are reliable, volatile, keep-last depth 100 (a default ``ros2 topic echo`` and a
-recorder both receive); ``/clock`` is reliable depth 10 (it matches the best-effort
-subscription of rclpy's TimeSource). All header stamps are simulation time.
-
-Services
---------
-- ``reset`` (std_srvs/Trigger): back to rest at x = 0, cycle phase 0, at the current simulation
-  time (which keeps running); the frequency in force continues from phase 0.
-- ``pause`` (std_srvs/SetBool): ``data: true`` pauses the simulation clock (nothing is
-  published), ``data: false`` resumes it. Commands and resets are still accepted while paused.
-  The response message gives the simulation time and the frequency requested last
-  (``paused at t = 12.5 s; drive frequency 1 Hz requested``).
-
-Parameters
-----------
-Swimmer and fluid (see :mod:`swimmer_sim.config`): fluid, beta, eta0, eta_inf, lam, a, n, m1,
-mass_ratio, mu1, drag_ratio, amplitude, contraction_ratio. A change at run time applies at the
-next cycle boundary (at once during a hold). Node: max_frequency, drive_frequency (initial
-frequency; setting it at run time is the same as a command on the topic), publish_rate (state
-samples per second of simulation time), real_time_factor (simulation seconds per wall second;
-0 = as fast as possible), publish_clock. Out-of-range values are refused through the parameter
-API with a reason; a bad value at start-up stops the node with a message naming the parameter.
-
-Timing
-------
-The node runs its own simulation clock. State samples are at t_k = t_0 + k / publish_rate
-(integer nanoseconds; a publish_rate change restarts the grid at the current sample). With a
-real-time factor > 0 the samples are released when the wall clock (steady) reaches them;
-with 0 they are produced as fast as possible, in batches between which commands and services
-are handled. A command takes effect in the simulation at the time of the latest published
-sample, so the same commands at the same simulation times give the same states whatever the
-real-time factor.
+the project's venv. The physics is :class:`~swimmer_sim.physics.stepper.SwimmerStepper`, the
+pacing on a recorder :mod:`swimmer_sim.nodes.recorder_pacing`; this node reads parameters,
+forwards commands and publishes. Topics, services, parameters and timing:
+``docs/ROS_INTERFACE.md`` (section sim_node).
 """
 
 from __future__ import annotations
@@ -76,15 +24,34 @@ from ..config import (
     swimmer_config,
 )
 from ..physics.stepper import SwimmerStepper
+from .log_throttle import RepeatThrottle
 from .raw_cdr import RawTemplate as _RawTemplate
 from .raw_cdr import field_setter as _set
 from .raw_cdr import item_setter as _set_item
+from .recorder_pacing import PACE_PARAMETERS, STATE_DEPTH, RecorderPacing
 from .running import run_node
 from .swimmer_params import NodeParameters
 
-__all__ = ["SimNode", "NODE_PARAMETERS", "main"]
+__all__ = ["SimNode", "NODE_PARAMETERS", "STATUS_TOPIC", "refusal_reason", "main"]
 
 NS_PER_S = 1_000_000_000
+#: The node's own status topic (relative).
+STATUS_TOPIC = "sim_status"
+STATUS_PERIOD = 1.0       # s of wall time between two sim_status messages (besides changes)
+REPEAT_PERIOD = 10.0      # s of wall time between two warnings of one kind of refusal
+
+
+def refusal_reason(value, max_frequency: float) -> str | None:
+    """Why a drive-frequency command ``value`` (Hz) is refused, or None if it is valid."""
+    if not isinstance(value, int | float) or isinstance(value, bool) or math.isnan(value):
+        return "not a number"
+    if math.isinf(value):
+        return "not finite"
+    if value < 0:
+        return "negative"
+    if value > max_frequency:
+        return f"above max_frequency {max_frequency:g} Hz"
+    return None
 
 
 def _frequency_below_max(value, values):
@@ -144,17 +111,19 @@ class SimNode:
 
     # ------------------------------------------------------------------ set-up
     def _setup(self, autostart):
+        from diagnostic_msgs.msg import DiagnosticStatus
         from geometry_msgs.msg import Vector3Stamped
         from nav_msgs.msg import Odometry
         from rclpy.clock import Clock, ClockType
-        from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+        from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
         from rosgraph_msgs.msg import Clock as ClockMsg
         from sensor_msgs.msg import JointState
         from std_msgs.msg import Float64
         from std_srvs.srv import SetBool, Trigger
 
         node = self.node
-        self.parameters = NodeParameters(node, (*SWIMMER_PARAMETERS, *NODE_PARAMETERS))
+        self.parameters = NodeParameters(node, (*SWIMMER_PARAMETERS, *NODE_PARAMETERS,
+                                                *PACE_PARAMETERS))
         self._values = self.parameters.values      # kept current by the parameter callbacks
         config = swimmer_config(self._values)
         for name in ignored_parameters(self._values):
@@ -175,11 +144,14 @@ class SimNode:
         self.commands_accepted = 0
         self.commands_refused = 0
         self.commands_repeated = 0    # valid, equal to the frequency requested last: no-ops
+        self.refusal_warnings = RepeatThrottle(REPEAT_PERIOD)
+        self._syncing_parameter = False
 
-        state_qos = QoSProfile(depth=100, history=HistoryPolicy.KEEP_LAST,
-                               reliability=ReliabilityPolicy.RELIABLE)
-        command_qos = clock_qos = QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST,
-                                             reliability=ReliabilityPolicy.RELIABLE)
+        # /clock as deep as the state topics: pacing keeps every topic within one window.
+        state_qos = clock_qos = QoSProfile(depth=STATE_DEPTH, history=HistoryPolicy.KEEP_LAST,
+                                           reliability=ReliabilityPolicy.RELIABLE)
+        command_qos = QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST,
+                                 reliability=ReliabilityPolicy.RELIABLE)
         self._odom_pub = node.create_publisher(Odometry, "odom", state_qos)
         self._joint_pub = node.create_publisher(JointState, "joint_states", state_qos)
         self._cycle_pub = node.create_publisher(Vector3Stamped, "cycle", state_qos)
@@ -222,6 +194,20 @@ class SimNode:
         if autostart:
             self._timer = node.create_timer(self._timer_period(), self._on_timer,
                                             clock=self._steady)
+        self.pacing = None
+        if self._values["pace_on"]:
+            self.pacing = RecorderPacing(node, self._values["pace_on"], self._paced_publishers,
+                                         self._values["pace_window"],
+                                         self._values["pace_timeout"], self._resume_timer)
+            self.pacing.on_state = lambda state: self.publish_status()
+        self._status_pub = node.create_publisher(
+            DiagnosticStatus, STATUS_TOPIC,
+            QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST,
+                       reliability=ReliabilityPolicy.RELIABLE,
+                       durability=DurabilityPolicy.TRANSIENT_LOCAL))
+        self._status_timer = node.create_timer(STATUS_PERIOD, self.publish_status,
+                                               clock=self._steady)
+        self.publish_status()
         f = self.stepper.requested_frequency
         node.get_logger().info(
             f"simulating {config.describe()}; drive frequency {f:g} Hz, publish rate "
@@ -247,6 +233,69 @@ class SimNode:
             return 0.0
         wall_step = self._step_ns / NS_PER_S / rtf
         return min(_TIMER_MAX, max(_TIMER_MIN, wall_step))
+
+    # ------------------------------------------------------------------ pacing, status
+    def _paced_publishers(self) -> dict[str, object]:
+        """{absolute topic: publisher} of what the node publishes now."""
+        pubs = [self._odom_pub, self._joint_pub, self._cycle_pub]
+        if self._clock_pub is not None:
+            pubs.append(self._clock_pub)
+        return {p.topic_name: p for p in pubs}
+
+    def _per_sample(self) -> dict[str, int]:
+        """Most messages of each topic one state sample publishes: one, and for ``cycle``
+        every cycle that ends within a sample step (at the highest frequency requested)."""
+        f = max(self.stepper.frequency, self.stepper.requested_frequency)
+        cycles = math.floor(f * self._step_ns / NS_PER_S) + 1
+        return {self._cycle_pub.topic_name: cycles}
+
+    def _credit(self, wanted: int) -> int:
+        """How many of ``wanted`` samples the pacing allows now (all without pacing); 0 stops
+        the timer until the recorder catches up (the pacing restarts it)."""
+        if self.pacing is None:
+            return wanted
+        credit = self.pacing.credit(self._per_sample())
+        if credit is None:
+            return wanted
+        if credit == 0 and self._timer is not None:
+            self._timer.cancel()        # no busy timer while waiting; commands still run
+        return min(wanted, credit)
+
+    def _resume_timer(self):
+        if self._timer is not None and not self._paused:
+            self._timer.reset()
+
+    def status(self):
+        """The current ``sim_status`` (diagnostic_msgs/DiagnosticStatus)."""
+        from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
+
+        msg = DiagnosticStatus(name=self.node.get_fully_qualified_name())
+        pacing = self.pacing
+        state = "off" if pacing is None else pacing.state
+        msg.level = DiagnosticStatus.WARN if state == "free" else DiagnosticStatus.OK
+        msg.message = ("paused" if self._paused else
+                       "waiting for the recorder" if pacing is not None and pacing.waiting
+                       else "running")
+        values = {
+            "sim_time": f"{self.sim_time_ns / NS_PER_S:.9g}",
+            "samples_published": self.samples_published,
+            "cycles_published": self.cycles_published,
+            "drive_frequency": f"{self.stepper.requested_frequency:g}",
+            "commands_accepted": self.commands_accepted,
+            "commands_refused": self.commands_refused,
+            "commands_repeated": self.commands_repeated,
+            "warnings_suppressed": self.refusal_warnings.suppressed,
+            "pacing": state,
+        }
+        if pacing is not None:
+            values.update(pace_recorder=pacing.pacer.recorder, pace_syncs=pacing.pacer.syncs,
+                          pace_fallbacks=pacing.pacer.fallbacks, pace_waits=pacing.waits,
+                          pace_reason=pacing.pacer.reason)
+        msg.values = [KeyValue(key=k, value=str(v)) for k, v in values.items()]
+        return msg
+
+    def publish_status(self):
+        self._status_pub.publish(self.status())
 
     # ------------------------------------------------------------------ properties
     @property
@@ -316,6 +365,12 @@ class SimNode:
         for cycle in cycles[ci:]:
             self._publish_cycle(cycle)
         self.samples_published += n
+        if self.pacing is not None:
+            counts = {odom_pub.topic_name: n, joint_pub.topic_name: n,
+                      self._cycle_pub.topic_name: n_cycles}
+            if clock_on:
+                counts[clock_pub.topic_name] = n
+            self.pacing.note_published(counts)
 
     def _publish_cycle(self, cycle):
         msg = self._cycle_msg
@@ -346,7 +401,10 @@ class SimNode:
         rtf = float(self._values["real_time_factor"])
         if rtf == 0:
             while True:
-                self.advance_samples(_BATCH)
+                n = self._credit(_BATCH)
+                if n == 0:
+                    return
+                self.advance_samples(n)
                 if time.monotonic() >= deadline:
                     return
         if self._anchor is None:
@@ -354,12 +412,17 @@ class SimNode:
         wall0, sim0 = self._anchor
         target_ns = sim0 + rtf * (wall - wall0) * NS_PER_S
         due = math.floor((target_ns - self._origin_ns) / self._step_ns) + 1
+        held = False
         while self._next_index < due:
-            self.advance_samples(min(_BATCH, due - self._next_index))
+            n = self._credit(min(_BATCH, due - self._next_index))
+            if n == 0:
+                held = True       # the recorder sets the pace: not a lag of this node
+                break
+            self.advance_samples(n)
             if time.monotonic() >= deadline:
                 break
         lag = (due - self._next_index) * self._step_ns / NS_PER_S / rtf
-        if lag > 1.0 and wall - self._behind_warned > 10.0:
+        if not held and lag > 1.0 and wall - self._behind_warned > 10.0:
             self._behind_warned = wall
             self.node.get_logger().warning(
                 f"falling behind real_time_factor {rtf:g} by {lag:.1f} s of wall time")
@@ -375,23 +438,20 @@ class SimNode:
         """Apply a frequency command (as from the topic); False, with a warning, if refused.
 
         A valid command equal to the frequency requested last is a no-op (True, not logged).
+        An accepted command from elsewhere than the parameter sets the ``drive_frequency``
+        parameter to it (not applied again). Refusals of one reason are warned once per
+        :data:`REPEAT_PERIOD` s, with the count of those not warned.
         """
-        top = float(self._values["max_frequency"])
-        reason = None
-        if (not isinstance(value, int | float) or isinstance(value, bool)
-                or math.isnan(value)):
-            reason = "not a number"
-        elif math.isinf(value):
-            reason = "not finite"
-        elif value < 0:
-            reason = "negative"
-        elif value > top:
-            reason = f"above max_frequency {top:g} Hz"
+        reason = refusal_reason(value, float(self._values["max_frequency"]))
         logger = self.node.get_logger()
         if reason is not None:
-            logger.warning(f"refused drive frequency {value!r} Hz from {source}: {reason}; "
-                           f"keeping {self.stepper.requested_frequency:g} Hz")
             self.commands_refused += 1
+            repeats = self.refusal_warnings.check(reason, time.monotonic())
+            if repeats is not None:
+                more = (f" ({repeats} more refused for this reason in the last "
+                        f"{REPEAT_PERIOD:g} s)" if repeats else "")
+                logger.warning(f"refused drive frequency {value!r} Hz from {source}: {reason}; "
+                               f"keeping {self.stepper.requested_frequency:g} Hz{more}")
             return False
         value = float(value)
         if value == self.stepper.requested_frequency:
@@ -408,7 +468,20 @@ class SimNode:
             when = f"now (t = {t:.9g} s)"
         logger.info(f"drive frequency {value:g} Hz from {source}, {when}")
         self.commands_accepted += 1
+        if source != "parameter":
+            self._sync_parameter(value)
         return True
+
+    def _sync_parameter(self, value: float):
+        """The ``drive_frequency`` parameter reads the command in force (set, not applied)."""
+        from rclpy.parameter import Parameter
+
+        self._syncing_parameter = True
+        try:
+            self.node.set_parameters([Parameter("drive_frequency", Parameter.Type.DOUBLE,
+                                                value)])
+        finally:
+            self._syncing_parameter = False
 
     def _on_reset(self, request, response):
         self.stepper.reset()
@@ -436,6 +509,7 @@ class SimNode:
                     self._timer.reset()
             response.message = f"{'paused' if pause else 'resumed'} at t = {t:.9g} s; {requested}"
             self.node.get_logger().info(response.message)
+            self.publish_status()
         response.success = True
         return response
 
@@ -444,6 +518,9 @@ class SimNode:
         # The frequency in force may have come from the topic, not from the drive_frequency
         # parameter that the specs check against, so a lower max_frequency is compared here.
         names = {p.name: p.value for p in params}
+        if "pace_on" in names:
+            raise ParameterError("pace_on", "applies at start-up only (restart the node to "
+                                            "change it)")
         if "max_frequency" in names and "drive_frequency" not in names:
             top = float(names["max_frequency"])
             if self.stepper.requested_frequency > top:
@@ -459,7 +536,7 @@ class SimNode:
                                    self.config.contraction_ratio)
             logger.info(f"swimmer now {self.config.describe()} "
                         f"({'at once' if holding else 'from the next cycle boundary'})")
-        if "drive_frequency" in changed:
+        if "drive_frequency" in changed and not self._syncing_parameter:
             self.command_frequency(changed["drive_frequency"], source="parameter")
         if "publish_rate" in changed:
             step = self._rate_step(changed["publish_rate"])
@@ -472,6 +549,10 @@ class SimNode:
             self._reanchor()
         if "publish_clock" in changed:
             self._update_clock_publisher()
+        if self.pacing is not None and "pace_window" in changed:
+            self.pacing.set_window(changed["pace_window"])
+        if self.pacing is not None and "pace_timeout" in changed:
+            self.pacing.set_timeout(changed["pace_timeout"])
         if self._timer is not None and ("real_time_factor" in changed
                                         or "publish_rate" in changed):
             self._timer.timer_period_ns = int(self._timer_period() * NS_PER_S)

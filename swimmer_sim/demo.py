@@ -138,13 +138,14 @@ def run_live(args, out: Path, log_dir: Path) -> tuple[int, list]:
               f"{', '.join(f'{g:+g} m' for g in args.goals)}, real-time factor {rtf:g}, "
               f"{rate:g} state samples per simulated second; recording to {out}", flush=True)
         goals_text = ",".join(repr(g) for g in args.goals)
-        session.start(recorder(out, custom_data=[f"demo.goals={goals_text}",
-                                                 f"demo.fluid={args.fluid}"]))
+        rec = session.start(recorder(out, custom_data=[f"demo.goals={goals_text}",
+                                                       f"demo.fluid={args.fluid}"])).spec
         # The offline map is computed while the other nodes start.
         dmap = None if args.no_map else _Background(
             direction_map_text, args.fluid, args.m1, float(defaults.get("drive_frequency", 0.2)))
+        # paced on the recorder: the bag holds every message at any real-time factor
         session.start(sim_spec(config, drive_frequency=0.0, real_time_factor=rtf,
-                               publish_rate=rate, **swimmer))
+                               publish_rate=rate, paced_by=rec, **swimmer))
         steer_params = dict(swimmer, real_time_factor=rtf, publish_rate=rate)
         if args.tolerance is not None:
             steer_params["tolerance"] = args.tolerance

@@ -255,9 +255,9 @@ def run_live(args, fleet, out: Path, log_dir: Path) -> int:
               f"{rtf:g}, {rate:g} state samples per simulated second; recording to {out}",
               flush=True)
         goals_text = ",".join(f"{n}={goals[n]!r}" for n in names)
-        session.start(fleet_recorder(out, fleet, custom_data=[
+        rec = session.start(fleet_recorder(out, fleet, custom_data=[
             f"fleet.file={Path(args.fleet_path).resolve()}", f"fleet.names={','.join(names)}",
-            f"demo.goals={goals_text}"]))
+            f"demo.goals={goals_text}"])).spec
         node = session.ros_node("fleet_demo")
         monitor = FleetMonitor(node, names, goals,
                                on_line=lambda text: print(text, flush=True))
@@ -266,7 +266,8 @@ def run_live(args, fleet, out: Path, log_dir: Path) -> int:
                       "start_paused": True}
         if args.marker_rate is not None:
             sim_params["marker_rate"] = args.marker_rate
-        session.start(fleet_sim_node(args.fleet_path, **sim_params))
+        # paced on the recorder: the bag holds every message at any real-time factor
+        session.start(fleet_sim_node(args.fleet_path, paced_by=rec, **sim_params))
         # fleet_status and the frequency topic exist now (this process subscribes): the
         # recorder records them, and every simulation topic, before the first command.
         wanted = [FIELD_TOPIC, "/fleet_status", "/fleet_markers", "/clock"] + [

@@ -7,8 +7,8 @@ The demo (``make run``), the control examples and the integration tests start ``
 
     with Supervisor(log_dir="logs") as sup:
         sup.install_signal_handlers()          # Ctrl-C / SIGTERM: orderly stop (see below)
-        sup.start(recorder("bags/run1"))       # waits until the bag is open
-        sup.start(sim_node("config/synovial.yaml", real_time_factor=10.0))
+        rec = sup.start(recorder("bags/run1")) # waits until the bag is open
+        sup.start(sim_node("config/synovial.yaml", real_time_factor=10.0, paced_by=rec.spec))
         sup.start(steer_node("config/synovial.yaml", goal=0.5))
         while not sup.stop_requested and ...:
             sup.check()                        # raises NodeExitedError if a node died
@@ -22,6 +22,11 @@ the terminal reaches only the supervisor, which then stops the nodes in order; a
 SIGTERM from the kernel if the supervisor dies without stopping it (``PR_SET_PDEATHSIG``, Linux),
 so even a SIGKILL of the supervisor leaves no stray node (and the recorder, on SIGTERM, still
 finishes its bag). A node's stdout and stderr go to ``<log_dir>/<name>.log``.
+
+Pacing: ``sim_node(..., paced_by=<the recorder's spec>)`` (and ``fleet_sim_node``) sets the
+simulation's ``pace_on`` to the recorder's ``recorder_progress``, so that it never publishes
+faster than the recorder records (lossless bags at any real-time factor); the demos and
+``python -m swimmer_sim.supervisor`` do so whenever they record.
 
 Stopping (:meth:`Supervisor.stop`): the nodes are stopped in groups of increasing
 ``stop_order`` (recorders last): SIGINT (the Ctrl-C a user would give), a bounded wait, then
@@ -66,6 +71,9 @@ __all__ = [
 CONFIG_DIR = Path(__file__).resolve().parents[1] / "config"
 
 _PR_SET_PDEATHSIG = 1
+#: The recorder's progress topic, relative (swimmer_sim.nodes.recorder.PROGRESS_TOPIC; not
+#: imported from there, which would load rclpy into the supervisor).
+RECORDER_PROGRESS_TOPIC = "recorder_progress"
 
 
 class NodeExitedError(RuntimeError):
@@ -137,7 +145,8 @@ class NodeSpec:
     ``ready`` is a regular expression searched in the node's log: :meth:`Supervisor.start`
     waits (up to ``start_timeout`` s) until it appears (None: ready at once). ``stop_order``:
     lower groups are stopped first. ``bag``: the bag directory a recorder writes, watched
-    before it is stopped (see the module notes).
+    before it is stopped (see the module notes). ``progress_topic``: the absolute name of a
+    recorder's ``recorder_progress`` (what a simulation ``paced_by`` it paces on).
     """
 
     name: str
@@ -147,6 +156,7 @@ class NodeSpec:
     stop_order: int = 0
     stop_timeout: float = 10.0
     bag: Path | None = None
+    progress_topic: str | None = None
     env: dict[str, str] = field(default_factory=dict)
 
 
@@ -158,8 +168,20 @@ def _params_files(params_file) -> list:
     return list(params_file)
 
 
-def sim_node(params_file=None, *, namespace=None, name="sim_node", **params) -> NodeSpec:
-    """``sim_node`` with a params file (e.g. :func:`config_file`) and ``-p`` overrides."""
+def _paced(params: dict, paced_by: NodeSpec | None) -> dict:
+    """``params`` with ``pace_on`` set to the progress topic of the recorder ``paced_by``."""
+    if paced_by is None:
+        return params
+    if paced_by.progress_topic is None:
+        raise ValueError(f"{paced_by.name} is not a recorder: no progress topic to pace on")
+    return {"pace_on": paced_by.progress_topic, **params}
+
+
+def sim_node(params_file=None, *, namespace=None, name="sim_node",
+             paced_by: NodeSpec | None = None, **params) -> NodeSpec:
+    """``sim_node`` with a params file (e.g. :func:`config_file`) and ``-p`` overrides;
+    ``paced_by`` (a :func:`recorder` spec): never faster than that recorder records."""
+    params = _paced(params, paced_by)
     return NodeSpec(
         name=name,
         command=node_command("sim_node", "swimmer_sim.nodes.sim_node") + ros_args(
@@ -192,10 +214,12 @@ def fleet_file(name: str) -> Path:
     raise FileNotFoundError(f"no fleet file {name!r} in {CONFIG_DIR / 'fleets'}")
 
 
-def fleet_sim_node(fleet, *, namespace=None, name="fleet_sim_node", **params) -> NodeSpec:
+def fleet_sim_node(fleet, *, namespace=None, name="fleet_sim_node",
+                   paced_by: NodeSpec | None = None, **params) -> NodeSpec:
     """``fleet_sim_node`` simulating the fleet file ``fleet`` (a path), ``-p`` overrides
-    (real_time_factor, publish_rate, frequency_topic, ...)."""
-    params = {"fleet_file": str(Path(fleet).resolve()), **params}
+    (real_time_factor, publish_rate, frequency_topic, ...); ``paced_by`` as for
+    :func:`sim_node`."""
+    params = _paced({"fleet_file": str(Path(fleet).resolve()), **params}, paced_by)
     return NodeSpec(
         name=name,
         command=node_command("fleet_sim_node", "swimmer_sim.nodes.fleet_sim_node") + ros_args(
@@ -241,15 +265,18 @@ def fleet_recorder(output, fleet, *, frequency_topic: str = FIELD_TOPIC, **param
 
 def recorder(output, *, namespace=None, name="recorder", flush_period=0.25,
              discovery_period=0.1, **params) -> NodeSpec:
-    """The ``recorder`` writing the bag directory ``output`` (which must not exist yet)."""
+    """The ``recorder`` writing the bag directory ``output`` (which must not exist yet); its
+    ``progress_topic`` is ``<namespace>/recorder_progress``."""
     output = Path(output)
+    base = "/" + (namespace or "").strip("/")
     params = {"output": str(output.resolve()), "flush_period": float(flush_period),
               "discovery_period": float(discovery_period), **params}
     return NodeSpec(
         name=name,
         command=node_command("recorder", "swimmer_sim.nodes.recorder") + ros_args(
             (), params, namespace, name=None if name == "recorder" else name),
-        ready=r"recording .* to ", stop_order=100, stop_timeout=30.0, bag=output)
+        ready=r"recording .* to ", stop_order=100, stop_timeout=30.0, bag=output,
+        progress_topic=f"{base.rstrip('/')}/{RECORDER_PROGRESS_TOPIC}")
 
 
 try:                         # resolved here: the child must not load libraries after fork
@@ -657,9 +684,10 @@ def main(argv=None) -> int:
     sup.install_signal_handlers()
     status = 0
     try:
+        rec = None
         if not args.no_record:
-            sup.start(recorder(out, namespace=args.namespace))
-        sup.start(sim_node(config, namespace=args.namespace, **params))
+            rec = sup.start(recorder(out, namespace=args.namespace)).spec
+        sup.start(sim_node(config, namespace=args.namespace, paced_by=rec, **params))
         if not args.no_steer:
             steer = {k: v for k, v in params.items() if k != "drive_frequency"}
             sup.start(steer_node(config, namespace=args.namespace, **steer))

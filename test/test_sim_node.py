@@ -623,3 +623,212 @@ def test_console_script_signals_stop_it_with_status_0(rclpy_context, start_node,
     assert code == 0, output
     assert "Traceback" not in output, output
     assert time.monotonic() - started < 10.0
+
+
+# ------------------------------------------------------------------ commands: issue 16 item 7
+def _get_parameters(h, node_name, *names):
+    from rcl_interfaces.srv import GetParameters
+    from rclpy.parameter import parameter_value_to_python
+
+    response = h.call(GetParameters, f"/{node_name}/get_parameters",
+                      GetParameters.Request(names=list(names)))
+    return [parameter_value_to_python(v) for v in response.values]
+
+
+def test_drive_frequency_parameter_reads_the_latest_topic_command(harness):
+    """Through GetParameters: the parameter follows each accepted topic command, is not applied
+    a second time (one accepted command, no repeat), and a refused command leaves it."""
+    h = harness(dict(BASE, drive_frequency=0.5))
+    h.advance(5)
+    h.command(2.0)
+    assert _get_parameters(h, "sim_node", "drive_frequency") == [2.0]
+    assert (h.sim.commands_accepted, h.sim.commands_repeated) == (1, 0)
+    h.command(math.nan)
+    h.command(0.25)
+    assert _get_parameters(h, "sim_node", "drive_frequency") == [0.25]
+    assert (h.sim.commands_accepted, h.sim.commands_refused, h.sim.commands_repeated) == (2, 1, 0)
+    assert h.sim.stepper.requested_frequency == 0.25
+
+
+def test_fleet_drive_frequency_parameter_reads_the_latest_topic_command(rclpy_context):
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.parameter import Parameter
+    from std_msgs.msg import Float64
+
+    from swimmer_sim.nodes.fleet_sim_node import FleetSimNode
+
+    sim = FleetSimNode(context=rclpy_context, autostart=False, parameter_overrides=[
+        Parameter("fleet_file", value=str(ROOT / "config" / "fleets" / "pair.yaml")),
+        Parameter("real_time_factor", value=0.0)])
+    node = rclpy.create_node("fleet_probe", context=rclpy_context)
+    executor = SingleThreadedExecutor(context=rclpy_context)
+    executor.add_node(sim.node)
+    executor.add_node(node)
+    spin = lambda t: executor.spin_once(timeout_sec=t)  # noqa: E731
+    h = type("H", (), {"node": node, "spin": staticmethod(spin)})()
+    h.call = lambda srv, name, req: Harness.call(h, srv, name, req)
+    try:
+        pub = node.create_publisher(Float64, sim.frequency_topic, 10)
+        wait_for(lambda: pub.get_subscription_count() > 0, 10.0, spin=spin,
+                 message="fleet_sim_node's subscription")
+        for value in (1.5, 1.5, -1.0):
+            pub.publish(Float64(data=value))
+        wait_for(lambda: sim.commands_accepted + sim.commands_repeated
+                 + sim.commands_refused == 3, 10.0, spin=spin, message="3 commands handled")
+        assert (sim.commands_accepted, sim.commands_repeated, sim.commands_refused) == (1, 1, 1)
+        assert _get_parameters(h, "fleet_sim_node", "drive_frequency") == [1.5]
+    finally:
+        executor.shutdown(timeout_sec=1.0)
+        node.destroy_node()
+        sim.destroy()
+
+
+def test_a_flood_of_one_bad_command_is_warned_once_with_counts(harness):
+    """10 000 NaN commands: all refused, one warning (the rest counted as suppressed); another
+    reason is warned on its own; sim_status carries the counts."""
+    h = harness(dict(BASE, drive_frequency=0.5, max_frequency=10.0))
+    for _ in range(10_000):
+        assert not h.sim.command_frequency(math.nan)
+    assert not h.sim.command_frequency(11.0)
+    warnings = h.sim.refusal_warnings
+    assert h.sim.commands_refused == 10_001
+    assert (warnings.logged, warnings.suppressed) == (2, 9_999)
+    values = {kv.key: kv.value for kv in h.sim.status().values}
+    assert values["commands_refused"] == "10001" and values["warnings_suppressed"] == "9999"
+
+
+# ------------------------------------------------------------------ pacing on the recorder
+class SimStatus:
+    """The ``sim_status`` messages of a sim_node, as received by ``node`` (with wall times)."""
+
+    def __init__(self, node, topic="/sim_status"):
+        from diagnostic_msgs.msg import DiagnosticStatus
+        from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+        self.received = []
+        node.create_subscription(
+            DiagnosticStatus, topic,
+            lambda m: self.received.append(
+                (time.monotonic(), m.message, {kv.key: kv.value for kv in m.values})),
+            QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                       durability=DurabilityPolicy.TRANSIENT_LOCAL))
+
+    @property
+    def values(self):
+        return self.received[-1][2] if self.received else {}
+
+    def count(self, key):
+        return int(self.values.get(key) or 0)
+
+
+def _paced_run(rclpy_context, start_node, recorder_status, tmp_path, *sim_args):
+    import rclpy
+    from nav_msgs.msg import Odometry
+    from rclpy.executors import SingleThreadedExecutor
+
+    bag = tmp_path / "bag"
+    recorder = start_node("recorder", "-p", f"output:={bag}", "-p", "flush_period:=0.2",
+                          "-p", "discovery_period:=0.1",
+                          "-p", "topics:=['/odom', '/joint_states', '/cycle', '/clock']")
+    rec = recorder_status()
+    rec.wait(lambda: rec.latest is not None, START_TIMEOUT, [recorder], "the recorder's status")
+    sim = start_node("sim_node", "--params-file", str(ROOT / "config" / "synovial.yaml"),
+                     "-p", "real_time_factor:=0.0", "-p", "drive_frequency:=0.5",
+                     "-p", "publish_rate:=100.0", "-p", "pace_on:=recorder_progress",
+                     *sim_args)
+    node = rclpy.create_node("pacing_probe", context=rclpy_context)
+    # A plain subscriber, like `ros2 topic echo`, that never takes a message: it must not
+    # slow the simulation down (it is not the recorder).
+    idle = rclpy.create_node("idle_echo", context=rclpy_context)
+    idle.create_subscription(Odometry, "/odom", lambda m: None, 10)
+    executor = SingleThreadedExecutor(context=rclpy_context)
+    executor.add_node(node)
+    status = SimStatus(node)
+    spin = lambda t: executor.spin_once(timeout_sec=t)  # noqa: E731
+    return bag, recorder, sim, node, idle, executor, status, spin
+
+
+def _stamps(bag, topic):
+    import struct
+
+    from swimmer_sim.recording.reader import open_bag
+
+    with open_bag(bag) as b:
+        return [sec * NS(1) + nsec for sec, nsec in (
+            struct.unpack_from("<iI", m.data, 4) for m in b.messages(decode=False)
+            if m.topic == topic)]
+
+
+def test_paced_recording_at_real_time_factor_0_holds_every_message(
+        rclpy_context, start_node, recorder_status, tmp_path, validate_bag):
+    """sim_node as fast as it can, paced on the recorder (an idle subscriber beside it): the bag
+    holds exactly what sim_node published on every topic, odom, joint_states and /clock on the
+    unbroken grid k / publish_rate from t = 0 (unpaced, ~90 % is lost: bench_pacing.py)."""
+    from std_srvs.srv import SetBool
+
+    bag, recorder, sim, node, idle, executor, status, spin = _paced_run(
+        rclpy_context, start_node, recorder_status, tmp_path)
+    try:
+        wait_for_nodes([sim, recorder], lambda: status.values.get("pacing") == "paced",
+                       START_TIMEOUT, spin=spin, message=lambda: f"pacing ({status.values})")
+        wait_for_nodes([sim, recorder], lambda: status.count("samples_published") >= 2000,
+                       60.0, spin=spin, message="2000 samples")
+        client = node.create_client(SetBool, "/pause")
+        wait_for(client.service_is_ready, 10.0, spin=spin, message="the pause service")
+        future = client.call_async(SetBool.Request(data=True))
+        wait_for(lambda: future.done() and status.received[-1][1] == "paused", 10.0, spin=spin,
+                 message="the paused sim_status")
+        published = status.count("samples_published")
+        cycles = status.count("cycles_published")
+        expected = {"/odom": published, "/joint_states": published, "/clock": published,
+                    "/cycle": cycles}
+        from conftest import wait_bag_recorded
+
+        wait_bag_recorded(bag, expected, 30.0, [recorder, sim])
+        assert status.count("pace_fallbacks") == 0 and status.count("pace_syncs") == 1
+        assert status.count("pace_waits") > 0       # it did wait for the recorder
+    finally:
+        executor.shutdown(timeout_sec=1.0)
+        node.destroy_node()
+        idle.destroy_node()
+        code, output = sim.stop()
+    assert code == 0, output
+    code, output = recorder.stop()
+    assert code == 0, output
+    grid = [k * NS(0.01) for k in range(published)]
+    for topic in ("/odom", "/joint_states", "/clock"):
+        assert _stamps(bag, topic) == grid, topic
+    assert validate_bag(bag) == expected
+
+
+def test_a_killed_recorder_is_not_waited_on_beyond_pace_timeout(
+        rclpy_context, start_node, recorder_status, tmp_path):
+    """SIGKILL of the recorder mid-run (it stays matched in DDS): sim_node goes free running
+    about pace_timeout later, says so in sim_status (and a warning), and publishes on."""
+    timeout = 1.0
+    bag, recorder, sim, node, idle, executor, status, spin = _paced_run(
+        rclpy_context, start_node, recorder_status, tmp_path, "-p", f"pace_timeout:={timeout}")
+    try:
+        wait_for_nodes([sim, recorder], lambda: status.count("samples_published") >= 500,
+                       START_TIMEOUT, spin=spin, message=lambda: f"500 samples ({status.values})")
+        assert status.values["pacing"] == "paced"
+        recorder.send_signal(signal.SIGKILL)
+        killed = time.monotonic()
+        recorder.wait(timeout=10)
+        wait_for_nodes([sim], lambda: status.values.get("pacing") == "free", 10.0, spin=spin,
+                       message=lambda: f"free running ({status.values})")
+        freed, _, values = status.received[-1]
+        assert timeout - 0.1 <= freed - killed <= timeout + 1.0, freed - killed
+        assert "no recorder progress" in values["pace_reason"]
+        assert values["pace_fallbacks"] == "1"
+        at_fallback = int(values["samples_published"])
+        wait_for_nodes([sim], lambda: status.count("samples_published") > at_fallback + 5000,
+                       20.0, spin=spin, message="sim_node publishing on")
+    finally:
+        executor.shutdown(timeout_sec=1.0)
+        node.destroy_node()
+        idle.destroy_node()
+        code, output = sim.stop()
+    assert code == 0, output
+    assert "[WARN]" in output and "running freely" in output

@@ -3,43 +3,14 @@
 Magnetically driven microrobots share one field, so they all get the same drive frequency.
 This node simulates the swimmers of a fleet file (``config/fleets/*.yaml``,
 :mod:`swimmer_sim.fleet`) together (:class:`swimmer_sim.lockstep.FleetStepper`): one clock,
-one frequency command for all, and since a cycle at frequency f lasts 1/f for every swimmer,
-a change of frequency takes effect at the same cycle boundary for all, at any real-time
-factor. Its physics and timing are sim_node's (:mod:`swimmer_sim.nodes.sim_node`); it only
-reads parameters, forwards commands and publishes.
+one frequency command for all, so a change of frequency takes effect at the same cycle
+boundary for every swimmer, at any real-time factor. Its physics, timing, commands and pacing
+on a recorder are sim_node's (:mod:`swimmer_sim.nodes.sim_node`); it only reads parameters,
+forwards commands and publishes.
 
 Run ``fleet_sim_node --ros-args -p fleet_file:=config/fleets/pair.yaml`` (or
 ``ros2 run swimmer_sim fleet_sim_node ...``), beside ``fleet_steer_node`` with the same file.
-
-Topics
-------
-- sub ``frequency_topic`` (default ``/field/drive_frequency``; std_msgs/Float64, Hz; reliable,
-  depth 10): the shared field. A new frequency takes effect at the next cycle boundary of every
-  swimmer; 0 finishes the cycle and then holds r = 0; during a hold a positive frequency starts
-  every swimmer's cycle at once. Bad values are refused as by sim_node.
-- per swimmer ``<name>/odom`` (nav_msgs/Odometry, ``header.frame_id`` ``<name>/odom``,
-  ``child_frame_id`` ``<name>/base_link``), ``<name>/joint_states`` (sensor_msgs/JointState,
-  the joint ``shape``) and ``<name>/cycle`` (geometry_msgs/Vector3Stamped, frame
-  ``<name>/odom``): exactly sim_node's messages (relative names: in the node's namespace).
-  At a common boundary every swimmer's cycle summary is published before the state samples.
-- ``/clock`` (rosgraph_msgs/Clock) once per state sample when ``publish_clock``.
-- ``fleet_markers`` (visualization_msgs/MarkerArray; reliable, depth 10): every swimmer's two
-  bodies as spheres in frame ``world``, one lane along y per swimmer, at most ``marker_rate``
-  arrays per wall-clock second, each drawing one published state sample (its stamp);
-  :mod:`swimmer_sim.nodes.fleet_markers`.
-
-Services: ``reset`` (std_srvs/Trigger: every swimmer back to rest at x = 0, phase 0) and
-``pause`` (std_srvs/SetBool), as sim_node's.
-
-Parameters
-----------
-``fleet_file`` (string, required; start-up only), ``frequency_topic`` (string; start-up only),
-and sim_node's ``max_frequency``, ``drive_frequency``, ``publish_rate``, ``real_time_factor``,
-``publish_clock`` (the same meaning, ranges and run-time behaviour); ``start_paused`` (bool,
-default false, start-up only: nothing happens until the ``pause`` service resumes);
-``marker_rate`` (Hz of wall time, default 10, 0 = no markers) and ``lane_spacing`` (m, default
-0.5), both run-time. A bad fleet file stops the node with exit status 2 and one line naming the
-file's field.
+Topics, services and parameters: ``docs/ROS_INTERFACE.md`` (section fleet_sim_node).
 
 Hooks: :attr:`FleetSimNode.swimmers` (name, config, publishers of each swimmer) and
 :meth:`FleetSimNode.on_states` (called with every batch of state samples, after they are
@@ -59,9 +30,18 @@ from ..config import ParameterError, ParamSpec
 from ..fleet import FleetFileError, load_fleet
 from ..lockstep import FleetStepper
 from .fleet_markers import MARKER_PARAMETERS, FleetMarkers
+from .log_throttle import RepeatThrottle
 from .raw_cdr import RawTemplate, field_setter, item_setter
+from .recorder_pacing import PACE_PARAMETERS, STATE_DEPTH, RecorderPacing
 from .running import run_node
-from .sim_node import NODE_PARAMETERS
+from .sim_node import (
+    NODE_PARAMETERS,
+    REPEAT_PERIOD,
+    STATUS_PERIOD,
+    STATUS_TOPIC,
+    refusal_reason,
+    sim_status,
+)
 from .swimmer_params import NodeParameters
 
 __all__ = ["FLEET_PARAMETERS", "START_PARAMETERS", "FleetSimNode", "SwimmerOutputs",
@@ -89,7 +69,7 @@ START_PARAMETERS: tuple[ParamSpec, ...] = (
 )
 
 _RUNTIME = ("drive_frequency", "publish_rate", "real_time_factor", "publish_clock",
-            "max_frequency", "marker_rate", "lane_spacing")
+            "max_frequency", "marker_rate", "lane_spacing", "pace_window", "pace_timeout")
 
 
 def load_fleet_parameter(values):
@@ -149,10 +129,11 @@ class FleetSimNode:
 
     # ------------------------------------------------------------------ set-up
     def _setup(self, autostart):
+        from diagnostic_msgs.msg import DiagnosticStatus
         from geometry_msgs.msg import Vector3Stamped
         from nav_msgs.msg import Odometry
         from rclpy.clock import Clock, ClockType
-        from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+        from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
         from rosgraph_msgs.msg import Clock as ClockMsg
         from sensor_msgs.msg import JointState
         from std_msgs.msg import Float64
@@ -160,7 +141,8 @@ class FleetSimNode:
 
         node = self.node
         self.parameters = NodeParameters(node, (*FLEET_PARAMETERS, *NODE_PARAMETERS,
-                                                *MARKER_PARAMETERS, *START_PARAMETERS))
+                                                *MARKER_PARAMETERS, *START_PARAMETERS,
+                                                *PACE_PARAMETERS))
         self._values = values = self.parameters.values
         self.fleet = load_fleet_parameter(values)
         self.stepper = FleetStepper([s.config for s in self.fleet.swimmers],
@@ -175,11 +157,15 @@ class FleetSimNode:
         self.cycles_published = 0
         self.commands_accepted = 0
         self.commands_refused = 0
+        self.commands_repeated = 0    # valid, equal to the frequency requested last: no-ops
+        self.refusal_warnings = RepeatThrottle(REPEAT_PERIOD)
+        self._syncing_parameter = False
 
-        state_qos = QoSProfile(depth=100, history=HistoryPolicy.KEEP_LAST,
-                               reliability=ReliabilityPolicy.RELIABLE)
-        command_qos = clock_qos = QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST,
-                                             reliability=ReliabilityPolicy.RELIABLE)
+        # /clock as deep as the state topics: pacing keeps every topic within one window.
+        state_qos = clock_qos = QoSProfile(depth=STATE_DEPTH, history=HistoryPolicy.KEEP_LAST,
+                                           reliability=ReliabilityPolicy.RELIABLE)
+        command_qos = QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST,
+                                 reliability=ReliabilityPolicy.RELIABLE)
         self.swimmers: list[SwimmerOutputs] = []
         for s in self.fleet.swimmers:
             odom = Odometry()
@@ -228,6 +214,20 @@ class FleetSimNode:
                                             clock=self._steady)
             if self._paused:
                 self._timer.cancel()
+        self.pacing = None
+        if values["pace_on"]:
+            self.pacing = RecorderPacing(node, values["pace_on"], self._paced_publishers,
+                                         values["pace_window"], values["pace_timeout"],
+                                         self._resume_timer)
+            self.pacing.on_state = lambda state: self.publish_status()
+        self._status_pub = node.create_publisher(
+            DiagnosticStatus, STATUS_TOPIC,
+            QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST,
+                       reliability=ReliabilityPolicy.RELIABLE,
+                       durability=DurabilityPolicy.TRANSIENT_LOCAL))
+        self._status_timer = node.create_timer(STATUS_PERIOD, self.publish_status,
+                                               clock=self._steady)
+        self.publish_status()
         names = ", ".join(f"{w.name} ({w.config.describe()})" for w in self.swimmers)
         node.get_logger().info(
             f"simulating a fleet of {len(self.swimmers)} from {self.fleet.source} on "
@@ -255,6 +255,42 @@ class FleetSimNode:
         if rtf == 0:
             return 0.0
         return min(_TIMER_MAX, max(_TIMER_MIN, self._step_ns / NS_PER_S / rtf))
+
+    # ------------------------------------------------------------------ pacing, status
+    def _paced_publishers(self) -> dict[str, object]:
+        """{absolute topic: publisher} of what the node publishes now."""
+        pubs = [p for w in self.swimmers for p in (w.odom_pub, w.joint_pub, w.cycle_pub)]
+        if self._clock_pub is not None:
+            pubs.append(self._clock_pub)
+        return {p.topic_name: p for p in pubs}
+
+    def _per_sample(self) -> dict[str, int]:
+        """Most messages of each topic one state sample publishes (see sim_node's)."""
+        f = max(self.stepper.frequency, self.stepper.requested_frequency)
+        cycles = math.floor(f * self._step_ns / NS_PER_S) + 1
+        return {w.cycle_pub.topic_name: cycles for w in self.swimmers}
+
+    def _credit(self, wanted: int) -> int:
+        """How many of ``wanted`` samples the pacing allows now (see sim_node's)."""
+        if self.pacing is None:
+            return wanted
+        credit = self.pacing.credit(self._per_sample())
+        if credit is None:
+            return wanted
+        if credit == 0 and self._timer is not None:
+            self._timer.cancel()        # no busy timer while waiting; commands still run
+        return min(wanted, credit)
+
+    def _resume_timer(self):
+        if self._timer is not None and not self._paused:
+            self._timer.reset()
+
+    def status(self):
+        """The current ``sim_status`` (diagnostic_msgs/DiagnosticStatus)."""
+        return sim_status(self)
+
+    def publish_status(self):
+        self._status_pub.publish(self.status())
 
     @property
     def sim_time_ns(self) -> int:
@@ -334,6 +370,14 @@ class FleetSimNode:
             self._publish_cycles(cycles, ci)
             ci += 1
         self.samples_published += n
+        if self.pacing is not None:
+            counts = {}
+            for w in swimmers:
+                counts[w.odom_pub.topic_name] = counts[w.joint_pub.topic_name] = n
+                counts[w.cycle_pub.topic_name] = n_cycles
+            if clock_pub is not None:
+                counts[clock_pub.topic_name] = n
+            self.pacing.note_published(counts)
         self.on_states(times, samples)
 
     def _publish_cycles(self, cycles, index):
@@ -368,7 +412,10 @@ class FleetSimNode:
         rtf = float(self._values["real_time_factor"])
         if rtf == 0:
             while True:
-                self.advance_samples(_BATCH)
+                n = self._credit(_BATCH)
+                if n == 0:
+                    return
+                self.advance_samples(n)
                 if time.monotonic() >= deadline:
                     return
         if self._anchor is None:
@@ -376,12 +423,17 @@ class FleetSimNode:
         wall0, sim0 = self._anchor
         target_ns = sim0 + rtf * (wall - wall0) * NS_PER_S
         due = math.floor((target_ns - self._origin_ns) / self._step_ns) + 1
+        held = False
         while self._next_index < due:
-            self.advance_samples(min(_BATCH, due - self._next_index))
+            n = self._credit(min(_BATCH, due - self._next_index))
+            if n == 0:
+                held = True       # the recorder sets the pace: not a lag of this node
+                break
+            self.advance_samples(n)
             if time.monotonic() >= deadline:
                 break
         lag = (due - self._next_index) * self._step_ns / NS_PER_S / rtf
-        if lag > 1.0 and wall - self._behind_warned > 10.0:
+        if not held and lag > 1.0 and wall - self._behind_warned > 10.0:
             self._behind_warned = wall
             self.node.get_logger().warning(
                 f"falling behind real_time_factor {rtf:g} by {lag:.1f} s of wall time")
@@ -391,25 +443,27 @@ class FleetSimNode:
         self.command_frequency(msg.data, source=self.frequency_topic)
 
     def command_frequency(self, value, source="command") -> bool:
-        """Apply a frequency command to every swimmer; False, with a warning, if refused."""
-        top = float(self._values["max_frequency"])
-        reason = None
-        if (not isinstance(value, int | float) or isinstance(value, bool)
-                or math.isnan(value)):
-            reason = "not a number"
-        elif math.isinf(value):
-            reason = "not finite"
-        elif value < 0:
-            reason = "negative"
-        elif value > top:
-            reason = f"above max_frequency {top:g} Hz"
+        """Apply a frequency command to every swimmer; False, with a warning, if refused.
+
+        As sim_node's :meth:`~swimmer_sim.nodes.sim_node.SimNode.command_frequency`: repeats
+        are no-ops, the ``drive_frequency`` parameter follows accepted commands, refusals of
+        one reason are warned once per :data:`~swimmer_sim.nodes.sim_node.REPEAT_PERIOD` s.
+        """
+        reason = refusal_reason(value, float(self._values["max_frequency"]))
         logger = self.node.get_logger()
         if reason is not None:
-            logger.warning(f"refused drive frequency {value!r} Hz from {source}: {reason}; "
-                           f"keeping {self.stepper.requested_frequency:g} Hz")
             self.commands_refused += 1
+            repeats = self.refusal_warnings.check(reason, time.monotonic())
+            if repeats is not None:
+                more = (f" ({repeats} more refused for this reason in the last "
+                        f"{REPEAT_PERIOD:g} s)" if repeats else "")
+                logger.warning(f"refused drive frequency {value!r} Hz from {source}: {reason}; "
+                               f"keeping {self.stepper.requested_frequency:g} Hz{more}")
             return False
         value = float(value)
+        if value == self.stepper.requested_frequency:
+            self.commands_repeated += 1
+            return True
         holding = self.stepper.holding
         self.stepper.request_frequency(value)
         t = self.sim_time_ns / NS_PER_S
@@ -422,7 +476,20 @@ class FleetSimNode:
         logger.info(f"drive frequency {value:g} Hz from {source}, {when}, for all "
                     f"{len(self.swimmers)} swimmers")
         self.commands_accepted += 1
+        if source != "parameter":
+            self._sync_parameter(value)
         return True
+
+    def _sync_parameter(self, value: float):
+        """The ``drive_frequency`` parameter reads the command in force (set, not applied)."""
+        from rclpy.parameter import Parameter
+
+        self._syncing_parameter = True
+        try:
+            self.node.set_parameters([Parameter("drive_frequency", Parameter.Type.DOUBLE,
+                                                value)])
+        finally:
+            self._syncing_parameter = False
 
     def _on_reset(self, request, response):
         self.stepper.reset()
@@ -448,6 +515,7 @@ class FleetSimNode:
                     self._timer.reset()
             response.message = f"{'paused' if pause else 'resumed'} at t = {t:.9g} s"
             self.node.get_logger().info(response.message)
+            self.publish_status()
         response.success = True
         return response
 
@@ -466,7 +534,7 @@ class FleetSimNode:
                                      f"in force ({self.stepper.requested_frequency:g} Hz)")
 
     def _apply_parameters(self, changed):
-        if "drive_frequency" in changed:
+        if "drive_frequency" in changed and not self._syncing_parameter:
             self.command_frequency(changed["drive_frequency"], source="parameter")
         if "publish_rate" in changed:
             step = self._rate_step(changed["publish_rate"])
@@ -483,6 +551,10 @@ class FleetSimNode:
             self.markers.rate = changed["marker_rate"]
         if "lane_spacing" in changed:
             self.markers.lane_spacing = changed["lane_spacing"]
+        if self.pacing is not None and "pace_window" in changed:
+            self.pacing.set_window(changed["pace_window"])
+        if self.pacing is not None and "pace_timeout" in changed:
+            self.pacing.set_timeout(changed["pace_timeout"])
         if self._timer is not None and ("real_time_factor" in changed
                                         or "publish_rate" in changed):
             self._timer.timer_period_ns = int(self._timer_period() * NS_PER_S)

@@ -18,8 +18,8 @@ States (:attr:`RecorderPacer.state`):
 - ``free``: no limit. Entered when the recorder's progress stops for ``timeout`` wall seconds
   while the publisher waits (a SIGKILLed recorder stays matched in DDS until its lease expires,
   so nothing else would tell), after ``timeout`` s of syncing, or when the recorder records
-  none of the paced topics. The next progress message starts a new sync (from the counts at
-  that moment).
+  none of the paced topics. After a silence, the next progress message starts a new sync (from
+  the counts at that moment); after a failed sync only a recorder of another name does.
 
 A progress message from a recorder of another name, or with a count that went down (a new
 recorder), also starts a new sync.
@@ -43,7 +43,7 @@ class RecorderPacer:
     window : messages per topic the publisher may be ahead of the recorded count (>= 1; keep it
         below the writer's history depth).
     timeout : wall seconds without progress while waiting before :data:`FREE` (> 0).
-    now : wall time of creation, s (monotonic): the sync's timeout counts from it.
+    now : wall time of creation, s (monotonic).
     """
 
     def __init__(self, topics: Iterable[str], window: int, timeout: float, now: float):
@@ -61,11 +61,12 @@ class RecorderPacer:
         self.paced_topics: tuple[str, ...] = ()
         self._base_published: dict[str, int] = {}
         self._base_recorded: dict[str, int] = {}
-        self._waiting_since = now          # syncing, or out of credit: since when
+        self._waiting_since: float | None = None   # out of credit (or syncing) since when
         self._last_progress = now
         self.syncs = 0                     # times a sync completed
         self.fallbacks = 0                 # times the pacer went free (after a timeout)
         self.reason = ""                   # why the last state change happened
+        self._silenced = False             # free because the progress stopped
 
     # ------------------------------------------------------------------ inputs
     def note_published(self, counts: Mapping[str, int]) -> None:
@@ -85,8 +86,10 @@ class RecorderPacer:
         if self.state == PACED and (recorder != self.recorder or any(
                 recorded.get(t, 0) < self.recorded.get(t, 0) for t in self.paced_topics)):
             self._start_sync(now, f"a new recorder {recorder}")
-        elif self.state == FREE:
-            self._start_sync(now, f"progress from {recorder} again")
+        elif self.state == FREE and (self._silenced or recorder != self.recorder):
+            # Progress again after a silence, or another recorder: pace again. (Not after a
+            # sync that failed with this recorder: that would warn at every timeout.)
+            self._start_sync(now, f"progress from {recorder}")
         self.recorder = recorder
         self.recorded = dict(recorded)
         if self.state == SYNCING:
@@ -99,7 +102,7 @@ class RecorderPacer:
                 self._base_recorded = {t: int(recorded[t]) for t in paced}
                 self.state = PACED
                 self.syncs += 1
-                self._waiting_since = now
+                self._waiting_since = None
                 self.reason = f"recording by {recorder}: {', '.join(paced)}"
         return self.state if self.state != previous else None
 
@@ -116,21 +119,26 @@ class RecorderPacer:
         if self.state == FREE:
             return None
         if self.state == SYNCING:
-            if now - self._waiting_since > self.timeout:
-                self._go_free(f"the recorder did not record the paced topics within "
-                              f"{self.timeout:g} s")
-                return None
-            return 0
-        per_sample = per_sample or {}
-        ahead = self.ahead()
-        credit = min((self.window - ahead[t]) // max(1, int(per_sample.get(t, 1)))
-                     for t in self.paced_topics)
+            credit = 0
+        else:
+            ahead = self.ahead()
+            credit = min((self.window - ahead[t]) // max(1, int((per_sample or {}).get(t, 1)))
+                         for t in self.paced_topics)
         if credit > 0:
-            self._waiting_since = now
+            self._waiting_since = None
             return credit
-        if now - max(self._waiting_since, self._last_progress) > self.timeout:
+        # The timeouts count from the first refusal of credit: a node that did not ask
+        # (paused) has not waited.
+        if self._waiting_since is None:
+            self._waiting_since = now
+        if self.state == SYNCING and now - self._waiting_since > self.timeout:
+            self._go_free(f"{self.recorder or 'no recorder'} did not record the paced "
+                          f"topics within {self.timeout:g} s")
+            return None
+        if (self.state == PACED
+                and now - max(self._waiting_since, self._last_progress) > self.timeout):
             self._go_free(f"no recorder progress for {self.timeout:g} s while "
-                          f"{max(ahead.values())} messages ahead")
+                          f"{max(ahead.values())} messages ahead", silenced=True)
             return None
         return 0
 
@@ -143,11 +151,13 @@ class RecorderPacer:
     def _start_sync(self, now: float, reason: str) -> None:
         self.state = SYNCING
         self.paced_topics = ()
-        self._waiting_since = now
+        self._waiting_since = None
         self.reason = reason
 
-    def _go_free(self, reason: str) -> None:
+    def _go_free(self, reason: str, silenced: bool = False) -> None:
+        self._silenced = silenced
         self.state = FREE
         self.paced_topics = ()
+        self._waiting_since = None
         self.fallbacks += 1
         self.reason = reason

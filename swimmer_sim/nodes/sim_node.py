@@ -32,7 +32,8 @@ from .recorder_pacing import PACE_PARAMETERS, STATE_DEPTH, RecorderPacing
 from .running import run_node
 from .swimmer_params import NodeParameters
 
-__all__ = ["SimNode", "NODE_PARAMETERS", "STATUS_TOPIC", "refusal_reason", "main"]
+__all__ = ["SimNode", "NODE_PARAMETERS", "STATUS_TOPIC", "refusal_reason", "sim_status",
+           "main"]
 
 NS_PER_S = 1_000_000_000
 #: The node's own status topic (relative).
@@ -81,6 +82,37 @@ _SWIMMER_NAMES = frozenset(spec.name for spec in SWIMMER_PARAMETERS)
 _BATCH = 256          # state samples per stepper call
 _BUDGET = 0.05        # wall seconds of work per timer callback before commands are handled
 _TIMER_MIN, _TIMER_MAX = 1e-3, 1e-2
+
+
+def sim_status(sim):
+    """The ``sim_status`` of a simulation node ``sim`` (a SimNode or a FleetSimNode): its
+    counters, the drive frequency requested last and the state of its pacing."""
+    from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
+
+    msg = DiagnosticStatus(name=sim.node.get_fully_qualified_name())
+    pacing = sim.pacing
+    state = "off" if pacing is None else pacing.state
+    msg.level = DiagnosticStatus.WARN if state == "free" else DiagnosticStatus.OK
+    msg.message = ("paused" if sim.paused else
+                   "waiting for the recorder" if pacing is not None and pacing.waiting
+                   else "running")
+    values = {
+        "sim_time": f"{sim.sim_time_ns / NS_PER_S:.9g}",
+        "samples_published": sim.samples_published,
+        "cycles_published": sim.cycles_published,
+        "drive_frequency": f"{sim.stepper.requested_frequency:g}",
+        "commands_accepted": sim.commands_accepted,
+        "commands_refused": sim.commands_refused,
+        "commands_repeated": sim.commands_repeated,
+        "warnings_suppressed": sim.refusal_warnings.suppressed,
+        "pacing": state,
+    }
+    if pacing is not None:
+        values.update(pace_recorder=pacing.pacer.recorder, pace_syncs=pacing.pacer.syncs,
+                      pace_fallbacks=pacing.pacer.fallbacks, pace_waits=pacing.waits,
+                      pace_reason=pacing.pacer.reason)
+    msg.values = [KeyValue(key=k, value=str(v)) for k, v in values.items()]
+    return msg
 
 
 class SimNode:
@@ -267,32 +299,7 @@ class SimNode:
 
     def status(self):
         """The current ``sim_status`` (diagnostic_msgs/DiagnosticStatus)."""
-        from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
-
-        msg = DiagnosticStatus(name=self.node.get_fully_qualified_name())
-        pacing = self.pacing
-        state = "off" if pacing is None else pacing.state
-        msg.level = DiagnosticStatus.WARN if state == "free" else DiagnosticStatus.OK
-        msg.message = ("paused" if self._paused else
-                       "waiting for the recorder" if pacing is not None and pacing.waiting
-                       else "running")
-        values = {
-            "sim_time": f"{self.sim_time_ns / NS_PER_S:.9g}",
-            "samples_published": self.samples_published,
-            "cycles_published": self.cycles_published,
-            "drive_frequency": f"{self.stepper.requested_frequency:g}",
-            "commands_accepted": self.commands_accepted,
-            "commands_refused": self.commands_refused,
-            "commands_repeated": self.commands_repeated,
-            "warnings_suppressed": self.refusal_warnings.suppressed,
-            "pacing": state,
-        }
-        if pacing is not None:
-            values.update(pace_recorder=pacing.pacer.recorder, pace_syncs=pacing.pacer.syncs,
-                          pace_fallbacks=pacing.pacer.fallbacks, pace_waits=pacing.waits,
-                          pace_reason=pacing.pacer.reason)
-        msg.values = [KeyValue(key=k, value=str(v)) for k, v in values.items()]
-        return msg
+        return sim_status(self)
 
     def publish_status(self):
         self._status_pub.publish(self.status())

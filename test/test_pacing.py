@@ -9,7 +9,7 @@ from __future__ import annotations
 import pytest
 
 from swimmer_sim.nodes.log_throttle import RepeatThrottle
-from swimmer_sim.nodes.pacing import FREE, PACED, SYNCING, RecorderPacer
+from swimmer_sim.nodes.pacing import FREE, PACED, SYNC_TIMEOUT, SYNCING, RecorderPacer
 
 TOPICS = ("/odom", "/joint_states", "/cycle", "/clock")
 
@@ -105,11 +105,15 @@ def test_pacing_resumes_when_progress_comes_back():
     assert pacer.syncs == 2 and pacer.credit(2.0) == 5   # a new baseline
 
 
-def test_a_syncing_pacer_without_a_recorder_runs_free_after_the_timeout():
+def test_a_sync_that_does_not_complete_ends_in_free_running():
     pacer = RecorderPacer(TOPICS, 10, 1.0, now=0.0)
     assert pacer.credit(5.0) == 0           # the wait starts with the first refusal
-    assert pacer.credit(5.9) == 0
-    assert pacer.credit(6.1) is None and pacer.state == FREE
+    assert pacer.credit(5.0 + SYNC_TIMEOUT - 0.1) == 0
+    assert pacer.credit(5.1 + SYNC_TIMEOUT) is None and pacer.state == FREE
+    recorded = dict.fromkeys(TOPICS, 0)
+    assert pacer.on_progress("/recorder", recorded, False, 30.0) is None  # still not matched
+    assert pacer.on_progress("/recorder", recorded, True, 31.0) == PACED  # now it is
+    assert pacer.fallbacks == 1 and pacer.syncs == 1
 
 
 def test_a_new_recorder_starts_a_new_sync():

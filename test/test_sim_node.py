@@ -812,7 +812,7 @@ def test_a_killed_recorder_is_not_waited_on_beyond_pace_timeout(
     try:
         wait_for_nodes([sim, recorder], lambda: status.count("samples_published") >= 500,
                        START_TIMEOUT, spin=spin, message=lambda: f"500 samples ({status.values})")
-        assert status.values["pacing"] == "paced"
+        assert status.values["pacing"] == "paced", status.values
         recorder.send_signal(signal.SIGKILL)
         killed = time.monotonic()
         recorder.wait(timeout=10)
@@ -821,7 +821,7 @@ def test_a_killed_recorder_is_not_waited_on_beyond_pace_timeout(
         freed, _, values = status.received[-1]
         assert timeout - 0.1 <= freed - killed <= timeout + 1.0, freed - killed
         assert "no recorder progress" in values["pace_reason"]
-        assert values["pace_fallbacks"] == "1"
+        assert values["pace_fallbacks"] == "1", json.dumps(values)
         at_fallback = int(values["samples_published"])
         wait_for_nodes([sim], lambda: status.count("samples_published") > at_fallback + 5000,
                        20.0, spin=spin, message="sim_node publishing on")

@@ -17,9 +17,10 @@ States (:attr:`RecorderPacer.state`):
 - ``paced``: :meth:`RecorderPacer.credit` is how many more samples may be published now.
 - ``free``: no limit. Entered when the recorder's progress stops for ``timeout`` wall seconds
   while the publisher waits (a SIGKILLed recorder stays matched in DDS until its lease expires,
-  so nothing else would tell), after ``timeout`` s of syncing, or when the recorder records
-  none of the paced topics. After a silence, the next progress message starts a new sync (from
-  the counts at that moment); after a failed sync only a recorder of another name does.
+  so nothing else would tell), after :data:`SYNC_TIMEOUT` s of syncing, or when the recorder
+  records none of the paced topics. After a silence, the next progress message starts a new
+  sync (from the counts at that moment); after a failed sync, a progress message that shows
+  the paced topics matched, or one from a recorder of another name.
 
 A progress message from a recorder of another name, or with a count that went down (a new
 recorder), also starts a new sync.
@@ -29,9 +30,12 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Mapping
 
-__all__ = ["RecorderPacer", "SYNCING", "PACED", "FREE"]
+__all__ = ["RecorderPacer", "SYNCING", "PACED", "FREE", "SYNC_TIMEOUT"]
 
 SYNCING, PACED, FREE = "syncing", "paced", "free"
+#: Wall seconds a sync may take (at least; ``timeout`` if longer): the recorder subscribing and
+#: matching, which on a loaded machine takes seconds.
+SYNC_TIMEOUT = 20.0
 
 
 class RecorderPacer:
@@ -67,6 +71,8 @@ class RecorderPacer:
         self.fallbacks = 0                 # times the pacer went free (after a timeout)
         self.reason = ""                   # why the last state change happened
         self._silenced = False             # free because the progress stopped
+        self.longest_silence = 0.0         # longest wall time between two progress messages
+        #                                    while paced
 
     # ------------------------------------------------------------------ inputs
     def note_published(self, counts: Mapping[str, int]) -> None:
@@ -81,14 +87,18 @@ class RecorderPacer:
         """Take a progress message: the recorder's name, its recorded count per topic (every
         topic it records, absolute names) and whether every paced topic is subscribed and
         matched at both ends (the caller's check). Returns the new state when it changed."""
+        if self.state == PACED:
+            self.longest_silence = max(self.longest_silence, now - self._last_progress)
         self._last_progress = now
         previous = self.state
         if self.state == PACED and (recorder != self.recorder or any(
                 recorded.get(t, 0) < self.recorded.get(t, 0) for t in self.paced_topics)):
             self._start_sync(now, f"a new recorder {recorder}")
-        elif self.state == FREE and (self._silenced or recorder != self.recorder):
-            # Progress again after a silence, or another recorder: pace again. (Not after a
-            # sync that failed with this recorder: that would warn at every timeout.)
+        elif self.state == FREE and any(t in recorded for t in self.topics) and (
+                self._silenced or recorder != self.recorder or ready):
+            # Progress again after a silence, another recorder, or the one of a failed sync
+            # now matched: pace again. (Not a sync bound to fail again: it would warn each
+            # time.)
             self._start_sync(now, f"progress from {recorder}")
         self.recorder = recorder
         self.recorded = dict(recorded)
@@ -131,9 +141,10 @@ class RecorderPacer:
         # (paused) has not waited.
         if self._waiting_since is None:
             self._waiting_since = now
-        if self.state == SYNCING and now - self._waiting_since > self.timeout:
+        if self.state == SYNCING and now - self._waiting_since > max(self.timeout,
+                                                                     SYNC_TIMEOUT):
             self._go_free(f"{self.recorder or 'no recorder'} did not record the paced "
-                          f"topics within {self.timeout:g} s")
+                          f"topics within {max(self.timeout, SYNC_TIMEOUT):g} s")
             return None
         if (self.state == PACED
                 and now - max(self._waiting_since, self._last_progress) > self.timeout):

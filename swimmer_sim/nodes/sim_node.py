@@ -110,7 +110,8 @@ def sim_status(sim):
     if pacing is not None:
         values.update(pace_recorder=pacing.pacer.recorder, pace_syncs=pacing.pacer.syncs,
                       pace_fallbacks=pacing.pacer.fallbacks, pace_waits=pacing.waits,
-                      pace_reason=pacing.pacer.reason)
+                      pace_reason=pacing.pacer.reason,
+                      pace_longest_silence=f"{pacing.pacer.longest_silence:.3f}")
     msg.values = [KeyValue(key=k, value=str(v)) for k, v in values.items()]
     return msg
 

@@ -107,12 +107,14 @@ def test_pacing_resumes_when_progress_comes_back():
 
 def test_a_sync_that_does_not_complete_ends_in_free_running():
     pacer = RecorderPacer(TOPICS, 10, 1.0, now=0.0)
+    recorded = dict.fromkeys(TOPICS, 0)
     assert pacer.credit(5.0) == 0           # the wait starts with the first refusal
+    pacer.on_progress("/recorder", recorded, False, 6.0)   # the recorder, not matched
     assert pacer.credit(5.0 + SYNC_TIMEOUT - 0.1) == 0
     assert pacer.credit(5.1 + SYNC_TIMEOUT) is None and pacer.state == FREE
-    recorded = dict.fromkeys(TOPICS, 0)
-    assert pacer.on_progress("/recorder", recorded, False, 30.0) is None  # still not matched
-    assert pacer.on_progress("/recorder", recorded, True, 31.0) == PACED  # now it is
+    t = 6.0 + SYNC_TIMEOUT
+    assert pacer.on_progress("/recorder", recorded, False, t) is None   # still not matched
+    assert pacer.on_progress("/recorder", recorded, True, t + 1) == PACED  # now it is
     assert pacer.fallbacks == 1 and pacer.syncs == 1
 
 

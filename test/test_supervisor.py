@@ -22,6 +22,7 @@ import pytest
 from conftest import wait_bag_recorded, wait_for
 from test_integration import check_recorder_exit
 
+from swimmer_sim import demo
 from swimmer_sim import supervisor as sv
 
 pytestmark = pytest.mark.ros
@@ -67,6 +68,33 @@ def assert_complete_bag(bag: Path, topics=("/odom", "/clock")):
     with AnyReader([bag]) as reader:
         assert sum(1 for _ in reader.messages()) == total
     return counts
+
+
+def stamps_ns(bag: Path, topic: str) -> list[int]:
+    """Header stamps (ns) of ``topic`` in the bag, in bag order (the stamp follows the CDR
+    header: int32 sec, uint32 nanosec)."""
+    import struct
+
+    from swimmer_sim.recording.reader import open_bag
+
+    with open_bag(bag) as b:
+        return [sec * 1_000_000_000 + nsec for sec, nsec in (
+            struct.unpack_from("<iI", m.data, 4) for m in b.messages(decode=False)
+            if m.topic == topic)]
+
+
+def assert_unbroken_grid(bag: Path, publish_rate: float, topics=("/odom", "/clock")):
+    """Every state sample from t = 0 to the last one recorded is in the bag, once, in order:
+    the stamps are exactly k / publish_rate, k = 0, 1, 2, ..."""
+    step = round(1e9 / publish_rate)
+    for topic in topics:
+        stamps = stamps_ns(bag, topic)
+        assert stamps, topic
+        expected = [k * step for k in range(len(stamps))]
+        if stamps != expected:
+            gaps = sum(1 for a, b in zip(stamps, stamps[1:], strict=False) if b - a != step)
+            raise AssertionError(f"{topic}: {len(stamps)} stamps up to {stamps[-1] / 1e9} s, "
+                                 f"{gaps} gaps off the {step} ns grid, first {stamps[:3]}")
 
 
 class Launched:
@@ -254,6 +282,32 @@ def test_start_failure_reports_the_node_log(supervisor):
         supervisor.start(sv.sim_node(sv.config_file("synovial"), m1=-1.0))
 
 
+def test_recording_at_real_time_factor_0_loses_nothing(launch, tmp_path, validate_bag):
+    """The supervisor paces sim_node on its recorder: as fast as possible (the case that lost
+    92 % of the states before pacing), the bag still has every state sample from t = 0."""
+    bag = tmp_path / "bag"
+    run = launch(["-m", "swimmer_sim.supervisor", "--no-steer", "--real-time-factor", "0",
+                  "--publish-rate", "100", "--drive-frequency", "0.5", "--duration", "4",
+                  "--out", str(bag), "--log-dir", str(tmp_path / "logs")])
+    assert run.wait(120.0) == 0, run.output()
+    counts = assert_complete_bag(bag, topics=("/odom", "/joint_states", "/clock", "/cycle"))
+    assert counts["/odom"] > 2000, counts          # it did run fast
+    assert_unbroken_grid(bag, 100.0, ("/odom", "/joint_states", "/clock"))
+    assert "pacing on /recorder_progress" in (tmp_path / "logs" / "sim_node.log").read_text()
+    validate_bag(bag)
+
+
+def test_sim_specs_pace_on_their_recorder():
+    rec = sv.recorder("bags/x", namespace="swimmer1")
+    assert rec.progress_topic == "/swimmer1/recorder_progress"
+    assert "pace_on:=/swimmer1/recorder_progress" in sv.sim_node(paced_by=rec).command
+    fleet = sv.fleet_sim_node(sv.fleet_file("pair"), paced_by=sv.recorder("bags/y"))
+    assert "pace_on:=/recorder_progress" in fleet.command
+    assert not any("pace_on" in a for a in sv.sim_node().command)
+    with pytest.raises(ValueError, match="not a recorder"):
+        sv.sim_node(paced_by=sv.steer_node())
+
+
 def test_ros_args_keep_doubles_doubles():
     args = sv.ros_args(["a.yaml"], {"m1": 1.0, "x": 1e-5, "n": float("nan"), "b": True,
                                     "topics": ["odom", "/clock"]}, "swimmer1")
@@ -278,6 +332,9 @@ def test_demo_end_to_end_short(launch, tmp_path, validate_bag):
     assert (bag / "demo.png").stat().st_size > 10_000
     assert (bag / "logs" / "sim_node.log").exists()
     assert_complete_bag(bag)
+    rate = min(float(demo.fluid_config("synovial")[1].get("publish_rate", 100.0)),
+               demo.SAMPLES_PER_WALL_SECOND / 40)        # the demo's publish_rate at RTF 40
+    assert_unbroken_grid(bag, rate)                       # paced: nothing lost
     assert_no_strays(run.tag)
     validate_bag(bag)
 

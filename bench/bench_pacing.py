@@ -58,7 +58,8 @@ def _odom_stamps(bag_dir: Path) -> list[int]:
     return stamps
 
 
-def run_mode(paced: bool, seconds: float, rate: float, work: Path) -> dict:
+def run_mode(paced: bool, seconds: float, rate: float, work: Path, window: float = 50.0
+             ) -> dict:
     import rclpy
     from diagnostic_msgs.msg import DiagnosticStatus
     from rclpy.executors import SingleThreadedExecutor
@@ -77,7 +78,7 @@ def run_mode(paced: bool, seconds: float, rate: float, work: Path) -> dict:
                 "-p", "drive_frequency:=0.5", "-p", "real_time_factor:=0.0",
                 "-p", f"publish_rate:={rate!r}", "-p", "publish_clock:=true"]
     if paced:
-        sim_args += ["-p", "pace_on:=recorder_progress"]
+        sim_args += ["-p", "pace_on:=recorder_progress", "-p", f"pace_window:={window!r}"]
     context = rclpy.Context()
     rclpy.init(context=context)
     node = rclpy.create_node("bench_pacing", context=context)
@@ -169,6 +170,8 @@ def main(argv=None) -> int:
     parser.add_argument("--seconds", type=float, default=8.0, help="wall seconds per mode")
     parser.add_argument("--publish-rate", type=float, default=100.0,
                         help="state samples per simulated second")
+    parser.add_argument("--pace-window", type=float, default=50.0,
+                        help="sim_node's pace_window (messages; default 50, its default)")
     args = parser.parse_args(argv)
     from swimmer_sim.ros_domain import allocate_domain_id
 
@@ -183,7 +186,8 @@ def main(argv=None) -> int:
     try:
         for paced in (False, True):
             label = "paced" if paced else "unpaced"
-            r = results[label] = run_mode(paced, args.seconds, args.publish_rate, work)
+            r = results[label] = run_mode(paced, args.seconds, args.publish_rate, work,
+                                          args.pace_window)
             pub, rec = sum(r["published"].values()), sum(r["recorded"].values())
             loss = 1.0 - rec / pub if pub else float("nan")
             r["loss"] = loss

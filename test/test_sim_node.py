@@ -802,6 +802,57 @@ def test_paced_recording_at_real_time_factor_0_holds_every_message(
     assert validate_bag(bag) == expected
 
 
+def test_paced_fleet_recording_holds_every_message(rclpy_context, start_node, recorder_status,
+                                                   tmp_path):
+    """fleet_sim_node paced on the recorder at real_time_factor 0: every swimmer's states and
+    /clock, exactly as published, on the unbroken grid."""
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from std_srvs.srv import SetBool
+
+    bag = tmp_path / "bag"
+    topics = ["/s1/odom", "/s1/joint_states", "/s2/odom", "/s2/joint_states", "/clock"]
+    recorder = start_node("recorder", "-p", f"output:={bag}", "-p", "flush_period:=0.2",
+                          "-p", "discovery_period:=0.1", "-p",
+                          "topics:=[" + ", ".join(repr(t) for t in topics) + "]")
+    rec = recorder_status()
+    rec.wait(lambda: rec.latest is not None, START_TIMEOUT, [recorder], "the recorder's status")
+    sim = start_node("fleet_sim_node", "-p",
+                     f"fleet_file:={ROOT / 'config' / 'fleets' / 'pair.yaml'}",
+                     "-p", "real_time_factor:=0.0", "-p", "drive_frequency:=0.5",
+                     "-p", "publish_rate:=100.0", "-p", "marker_rate:=0.0",
+                     "-p", "pace_on:=recorder_progress")
+    node = rclpy.create_node("fleet_pacing_probe", context=rclpy_context)
+    executor = SingleThreadedExecutor(context=rclpy_context)
+    executor.add_node(node)
+    status = SimStatus(node)
+    spin = lambda t: executor.spin_once(timeout_sec=t)  # noqa: E731
+    try:
+        wait_for_nodes([sim, recorder], lambda: status.count("samples_published") >= 1000,
+                       START_TIMEOUT, spin=spin, message=lambda: f"1000 samples "
+                                                                 f"({status.values})")
+        client = node.create_client(SetBool, "/pause")
+        wait_for(client.service_is_ready, 10.0, spin=spin, message="the pause service")
+        future = client.call_async(SetBool.Request(data=True))
+        wait_for(lambda: future.done() and status.received[-1][1] == "paused", 10.0, spin=spin,
+                 message="the paused sim_status")
+        published = status.count("samples_published")
+        from conftest import wait_bag_recorded
+
+        wait_bag_recorded(bag, dict.fromkeys(topics, published), 30.0, [recorder, sim])
+        assert status.values["pacing"] == "paced" and status.count("pace_fallbacks") == 0
+    finally:
+        executor.shutdown(timeout_sec=1.0)
+        node.destroy_node()
+        code, output = sim.stop()
+    assert code == 0, output
+    code, output = recorder.stop()
+    assert code == 0, output
+    grid = [k * NS(0.01) for k in range(published)]
+    for topic in topics:
+        assert _stamps(bag, topic) == grid, topic
+
+
 def test_a_killed_recorder_is_not_waited_on_beyond_pace_timeout(
         rclpy_context, start_node, recorder_status, tmp_path):
     """SIGKILL of the recorder mid-run (it stays matched in DDS): sim_node goes free running

@@ -266,7 +266,8 @@ class FleetSimNode:
 
     def _per_sample(self) -> dict[str, int]:
         """Most messages of each topic one state sample publishes (see sim_node's)."""
-        f = max(self.stepper.frequency, self.stepper.requested_frequency)
+        # every swimmer runs the same frequency (lockstep): the first one's stands for all
+        f = max(self.stepper.steppers[0].frequency, self.stepper.requested_frequency)
         cycles = math.floor(f * self._step_ns / NS_PER_S) + 1
         return {w.cycle_pub.topic_name: cycles for w in self.swimmers}
 

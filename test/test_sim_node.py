@@ -686,7 +686,7 @@ def test_fleet_drive_frequency_parameter_reads_the_latest_topic_command(rclpy_co
 
 def test_a_flood_of_one_bad_command_is_warned_once_with_counts(harness):
     """10 000 NaN commands: all refused, one warning (the rest counted as suppressed); another
-    reason is warned on its own; sim_status carries the counts."""
+    value is warned on its own; sim_status carries the counts."""
     h = harness(dict(BASE, drive_frequency=0.5, max_frequency=10.0))
     for _ in range(10_000):
         assert not h.sim.command_frequency(math.nan)

@@ -448,15 +448,15 @@ class FleetSimNode:
 
         As sim_node's :meth:`~swimmer_sim.nodes.sim_node.SimNode.command_frequency`: repeats
         are no-ops, the ``drive_frequency`` parameter follows accepted commands, refusals of
-        one reason are warned once per :data:`~swimmer_sim.nodes.sim_node.REPEAT_PERIOD` s.
+        one value are warned once per :data:`~swimmer_sim.nodes.sim_node.REPEAT_PERIOD` s.
         """
         reason = refusal_reason(value, float(self._values["max_frequency"]))
         logger = self.node.get_logger()
         if reason is not None:
             self.commands_refused += 1
-            repeats = self.refusal_warnings.check(reason, time.monotonic())
+            repeats = self.refusal_warnings.check(repr(value), time.monotonic())
             if repeats is not None:
-                more = (f" ({repeats} more refused for this reason in the last "
+                more = (f" ({repeats} more of this value refused in the last "
                         f"{REPEAT_PERIOD:g} s)" if repeats else "")
                 logger.warning(f"refused drive frequency {value!r} Hz from {source}: {reason}; "
                                f"keeping {self.stepper.requested_frequency:g} Hz{more}")

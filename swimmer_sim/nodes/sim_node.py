@@ -39,7 +39,7 @@ NS_PER_S = 1_000_000_000
 #: The node's own status topic (relative).
 STATUS_TOPIC = "sim_status"
 STATUS_PERIOD = 1.0       # s of wall time between two sim_status messages (besides changes)
-REPEAT_PERIOD = 10.0      # s of wall time between two warnings of one kind of refusal
+REPEAT_PERIOD = 10.0      # s of wall time between two warnings of one refused value
 
 
 def refusal_reason(value, max_frequency: float) -> str | None:
@@ -447,16 +447,16 @@ class SimNode:
 
         A valid command equal to the frequency requested last is a no-op (True, not logged).
         An accepted command from elsewhere than the parameter sets the ``drive_frequency``
-        parameter to it (not applied again). Refusals of one reason are warned once per
+        parameter to it (not applied again). Refusals of one value are warned once per
         :data:`REPEAT_PERIOD` s, with the count of those not warned.
         """
         reason = refusal_reason(value, float(self._values["max_frequency"]))
         logger = self.node.get_logger()
         if reason is not None:
             self.commands_refused += 1
-            repeats = self.refusal_warnings.check(reason, time.monotonic())
+            repeats = self.refusal_warnings.check(repr(value), time.monotonic())
             if repeats is not None:
-                more = (f" ({repeats} more refused for this reason in the last "
+                more = (f" ({repeats} more of this value refused in the last "
                         f"{REPEAT_PERIOD:g} s)" if repeats else "")
                 logger.warning(f"refused drive frequency {value!r} Hz from {source}: {reason}; "
                                f"keeping {self.stepper.requested_frequency:g} Hz{more}")

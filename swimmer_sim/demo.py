@@ -7,7 +7,8 @@
 
 1. ``recorder``, ``sim_node`` and ``steer_node`` start as subprocesses under
    :class:`swimmer_sim.supervisor.Supervisor` (no launch system), the recorder first; every
-   topic is recorded to ``bags/demo-<time>/`` (``--out``).
+   topic is recorded to ``bags/demo-<time>/`` (``--out``). sim_node paces on the recorder's
+   progress (``pace_on``), so the bag holds every message at any ``--real-time-factor``.
 2. Offline, computed while the nodes start: the direction map of the swimmer (paper,
    "Inchworm in a Carreau-Yasuda Fluid"): the net displacement per cycle over drive frequency,
    and where the direction flips.

@@ -10,7 +10,8 @@
 1. ``recorder``, ``fleet_sim_node`` and ``fleet_steer_node`` start as subprocesses under
    :class:`swimmer_sim.supervisor.Supervisor`, the recorder first; every fleet topic (each
    swimmer's odom, joint_states, cycle and goal, ``/field/drive_frequency``, ``fleet_status``,
-   ``fleet_markers``, ``/clock``) is recorded to ``bags/fleet-<UTC time>Z/`` (``--out``).
+   ``fleet_markers``, ``/clock``) is recorded to ``bags/fleet-<UTC time>Z/`` (``--out``);
+   fleet_sim_node paces on the recorder's progress, so nothing is lost for the bag.
    fleet_sim_node starts paused (``start_paused``); fleet_steer_node starts, with the goals,
    when the recorder records the simulation's topics and this process listens, and once it
    listens to every swimmer the simulation resumes at t = 0: the bag and the per-cycle lines

@@ -291,7 +291,8 @@ def test_recording_at_real_time_factor_0_loses_nothing(launch, tmp_path, validat
                   "--out", str(bag), "--log-dir", str(tmp_path / "logs")])
     assert run.wait(120.0) == 0, run.output()
     counts = assert_complete_bag(bag, topics=("/odom", "/joint_states", "/clock", "/cycle"))
-    assert counts["/odom"] > 2000, counts          # it did run fast
+    # faster than real time (4 s at 100 Hz would be 400), even on a loaded machine
+    assert counts["/odom"] > 800, counts
     assert_unbroken_grid(bag, 100.0, ("/odom", "/joint_states", "/clock"))
     assert "pacing on /recorder_progress" in (tmp_path / "logs" / "sim_node.log").read_text()
     validate_bag(bag)

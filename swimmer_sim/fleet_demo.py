@@ -10,7 +10,8 @@
 1. ``recorder``, ``fleet_sim_node`` and ``fleet_steer_node`` start as subprocesses under
    :class:`swimmer_sim.supervisor.Supervisor`, the recorder first; every fleet topic (each
    swimmer's odom, joint_states, cycle and goal, ``/field/drive_frequency``, ``fleet_status``,
-   ``fleet_markers``, ``/clock``) is recorded to ``bags/fleet-<UTC time>Z/`` (``--out``).
+   ``fleet_markers``, ``/clock``) is recorded to ``bags/fleet-<UTC time>Z/`` (``--out``);
+   fleet_sim_node paces on the recorder's progress, so nothing is lost for the bag.
    fleet_sim_node starts paused (``start_paused``); fleet_steer_node starts, with the goals,
    when the recorder records the simulation's topics and this process listens, and once it
    listens to every swimmer the simulation resumes at t = 0: the bag and the per-cycle lines
@@ -255,9 +256,9 @@ def run_live(args, fleet, out: Path, log_dir: Path) -> int:
               f"{rtf:g}, {rate:g} state samples per simulated second; recording to {out}",
               flush=True)
         goals_text = ",".join(f"{n}={goals[n]!r}" for n in names)
-        session.start(fleet_recorder(out, fleet, custom_data=[
+        rec = session.start(fleet_recorder(out, fleet, custom_data=[
             f"fleet.file={Path(args.fleet_path).resolve()}", f"fleet.names={','.join(names)}",
-            f"demo.goals={goals_text}"]))
+            f"demo.goals={goals_text}"])).spec
         node = session.ros_node("fleet_demo")
         monitor = FleetMonitor(node, names, goals,
                                on_line=lambda text: print(text, flush=True))
@@ -266,7 +267,8 @@ def run_live(args, fleet, out: Path, log_dir: Path) -> int:
                       "start_paused": True}
         if args.marker_rate is not None:
             sim_params["marker_rate"] = args.marker_rate
-        session.start(fleet_sim_node(args.fleet_path, **sim_params))
+        # paced on the recorder: the bag holds every message at any real-time factor
+        session.start(fleet_sim_node(args.fleet_path, paced_by=rec, **sim_params))
         # fleet_status and the frequency topic exist now (this process subscribes): the
         # recorder records them, and every simulation topic, before the first command.
         wanted = [FIELD_TOPIC, "/fleet_status", "/fleet_markers", "/clock"] + [

@@ -351,3 +351,33 @@ def test_recorder_refuses_an_existing_bag_with_one_line(tmp_path, start_node):
     assert code == 2, output
     assert output.strip() == (f"recorder: error: parameter 'output': bag directory "
                               f"{tmp_path / 'bag'} exists already, not overwriting")
+
+
+def test_messages_queued_at_a_stop_are_recorded(tmp_path, ros_env, ros_node, recorder_status,
+                                                validate_bag):
+    """A burst that the recorder has acknowledged (it is in its reader's queue) but not yet
+    taken when SIGINT arrives is recorded whole: the recorder takes what is queued before it
+    closes the bag, as a supervisor stopping the publishers first expects."""
+    from rclpy.duration import Duration
+    from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+    from std_msgs.msg import Int64
+
+    burst = 5000
+    proc = start_recorder(tmp_path, ros_env, "topics:=['flood']")
+    status = recorder_status(NS)
+    # a history that holds the whole burst: nothing is lost on the writer's side
+    qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=burst,
+                     reliability=ReliabilityPolicy.RELIABLE)
+    publisher = ros_node.create_publisher(Int64, FLOOD, qos)
+    try:
+        wait_matched([publisher], proc, status)
+        for value in range(burst):
+            publisher.publish(Int64(data=value))
+        assert publisher.wait_for_all_acked(Duration(seconds=30.0))
+    finally:
+        code = stop_recorder(proc, signal.SIGINT)
+    assert code == 0, log_text(proc)
+    assert recorded_values(proc.bag) == list(range(burst))
+    with open_bag(proc.bag) as bag:
+        assert lost_counts(bag.metadata.custom_data) == {FLOOD: 0}
+    assert validate_bag(proc.bag) == {FLOOD: burst}

@@ -50,6 +50,10 @@ WRITE_ERROR_STATUS = 1
 #: Shortest interval between two warnings about lost messages, s.
 LOSS_WARNING_PERIOD = 5.0
 
+#: At a stop, queued messages are still taken until a wait of DRAIN_QUIET s finds nothing, for at
+#: most DRAIN_SECONDS s (a publisher may keep publishing).
+DRAIN_QUIET, DRAIN_SECONDS = 0.1, 3.0
+
 
 def _duration_pair(duration) -> tuple[int, int]:
     ns = int(duration.nanoseconds)
@@ -554,6 +558,22 @@ class Recorder(Node):
     def node(self) -> Node:
         """The rclpy node (itself), for :func:`.running.run_node`."""
         return self
+
+    def finish(self, executor) -> None:
+        """Take the messages already delivered to the recorder's readers before the bag is
+        closed: after a signal the executor's queue may still hold what publishers sent just
+        before (they are stopped first, and a busy recorder runs behind). Done when a wait of
+        DRAIN_QUIET s found nothing to do (a timer that ran is not idleness), or after
+        DRAIN_SECONDS s (a publisher may keep publishing)."""
+        started = time.monotonic()
+        while not self.writer.closed and self.exit_status is None:
+            if time.monotonic() - started >= DRAIN_SECONDS:
+                return
+            count, waited = self.writer.message_count, time.monotonic()
+            executor.spin_once(timeout_sec=DRAIN_QUIET)
+            if (self.writer.message_count == count
+                    and time.monotonic() - waited >= 0.9 * DRAIN_QUIET):
+                return
 
     def destroy(self) -> None:
         """Finish the bag, then leave the graph (the last status reaches its subscribers

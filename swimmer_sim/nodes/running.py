@@ -34,7 +34,9 @@ def run_node(name: str, make: Callable[[], object], args=None) -> int:
         raise :class:`~swimmer_sim.config.ParameterError` for a bad start-up parameter. An
         optional attribute ``exit_status`` (None while the node works) ends the loop when a
         callback sets it to an int, which becomes the exit status (the recorder sets 1 when
-        its bag cannot be written); ``destroy()`` is called after the loop in every case.
+        its bag cannot be written). An optional method ``finish(executor)`` runs after a
+        signal, before ``destroy()`` (the recorder takes what is still queued for it);
+        ``destroy()`` is called after the loop in every case.
     args : command-line arguments for ``rclpy.init`` (None: ``sys.argv``).
 
     Returns
@@ -60,6 +62,9 @@ def run_node(name: str, make: Callable[[], object], args=None) -> int:
         executor.add_node(built.node)
         while not stop and rclpy.ok() and getattr(built, "exit_status", None) is None:
             executor.spin_once(timeout_sec=WAKE_SECONDS)
+        finish = getattr(built, "finish", None)
+        if finish is not None and rclpy.ok() and getattr(built, "exit_status", None) is None:
+            finish(executor)
     except ParameterError as exc:
         print(f"{name}: error: {exc}", file=sys.stderr)
         status = 2

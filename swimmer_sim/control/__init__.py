@@ -18,9 +18,12 @@ and the cycle summaries they report into frequency commands. One idea per module
   scouting when the model is wrong.
 * :mod:`.planner` - the event-driven :class:`FleetPlanner` (set_goals / on_odom / on_cycle ->
   commands, status) of ``fleet_steer_node`` and, with one swimmer, ``steer_node``.
+* :mod:`.liveness` - is the simulation still sending state, did it restart
+  (:class:`StateLiveness`).
 """
 
 from .controllability import Controllability, analyse, check_goal
+from .liveness import StateLiveness
 from .maps import FleetMaps, build_direction_map, build_fleet_maps
 from .planner import MODES, FleetPlanner, LogEvent, PlannerStatus, SwimmerStatus
 from .settings import ControllabilitySettings, MapSettings, PlannerSettings
@@ -28,5 +31,5 @@ from .tables import CoastFunction, CycleModel, FrequencyTable
 
 __all__ = ["MODES", "CoastFunction", "Controllability", "ControllabilitySettings",
            "CycleModel", "FleetMaps", "FleetPlanner", "FrequencyTable", "LogEvent",
-           "MapSettings", "PlannerSettings", "PlannerStatus", "SwimmerStatus", "analyse",
-           "build_direction_map", "build_fleet_maps", "check_goal"]
+           "MapSettings", "PlannerSettings", "PlannerStatus", "StateLiveness", "SwimmerStatus",
+           "analyse", "build_direction_map", "build_fleet_maps", "check_goal"]

@@ -86,6 +86,14 @@ planner says so in its status, with the direction that cannot be reached, comman
 was driving, and does not command motion that cannot help. It re-evaluates when a goal or the
 side of a goal a swimmer is on changes. For one swimmer this is "no frequency moves it the
 needed way".
+
+A simulation gone silent or restarted
+-------------------------------------
+The planner has no clock of its own; the nodes watch the arrival of the state messages
+(:class:`~.liveness.StateLiveness`) and call :meth:`FleetPlanner.lose_contact` when the
+simulation went silent (mode ``stale``: 0 Hz if it was driving, no decision until it is back)
+and :meth:`FleetPlanner.restart` when it is back or a new one started (state forgotten, what
+was learned kept, replanned from rest).
 """
 
 from __future__ import annotations
@@ -109,9 +117,9 @@ __all__ = ["MODES", "FleetPlanner", "PlannerStatus", "SwimmerStatus", "LogEvent"
 #: Modes reported in :attr:`PlannerStatus.mode` (the DiagnosticStatus message of the nodes).
 #: One swimmer drives "forward" or "backward", a fleet is "driving".
 MODES = ("waiting", "idle", "driving", "driving_forward", "driving_backward", "settling",
-         "holding", "probing", "unreachable")
+         "holding", "probing", "unreachable", "stale")
 
-_LEVEL_OK, _LEVEL_WARN, _LEVEL_ERROR = 0, 1, 2
+_LEVEL_OK, _LEVEL_WARN, _LEVEL_ERROR, _LEVEL_STALE = 0, 1, 2, 3
 _TIME_EPS = 1e-9           # s (relative to max(1, t)): equal boundary times
 _HISTORY = 20000           # odom samples kept per swimmer
 _SAME_FREQUENCY = 1e-6     # |log(f / candidate)| below this: that candidate
@@ -169,8 +177,9 @@ class SwimmerStatus:
 class PlannerStatus:
     """Snapshot of the planner for the nodes' DiagnosticStatus (NaN = not known).
 
-    ``mode`` is one of :data:`MODES`; ``level`` 0 OK, 1 WARN, 2 ERROR (DiagnosticStatus
-    levels). Positions and steps in m, frequencies in Hz, speeds in m/s, times in s.
+    ``mode`` is one of :data:`MODES`; ``level`` 0 OK, 1 WARN, 2 ERROR, 3 STALE
+    (DiagnosticStatus levels). Positions and steps in m, frequencies in Hz, speeds in m/s,
+    times in s.
     ``plan``: the least-time steady split of the remaining vector, "f Hz x n" terms.
     ``swimmers``: one :class:`SwimmerStatus` each; with one swimmer its fields are also
     attributes of the status (``status.goal``, ``status.position``, ...).
@@ -373,6 +382,11 @@ class FleetPlanner:
             return self._flush()
         had = self._active.any()
         self.goals = new
+        if self.phase == "stale":            # kept for when the simulation is back
+            self._info(self._describe_goals() + " (kept: no state messages, not driving)"
+                       if self._active.any() else "goal cleared" if self.n == 1
+                       else "goals cleared")
+            return self._flush()
         if not self._active.any():
             if had:
                 self._info("goal cleared" if self.n == 1 else "goals cleared")
@@ -403,6 +417,8 @@ class FleetPlanner:
         """A state sample of one swimmer: simulation time t (s), COM position x (m),
         velocity v (m/s)."""
         self._out = []
+        if self.phase == "stale":
+            return []                  # nothing is decided until restart() (see lose_contact)
         i = int(swimmer)
         t, x, v = float(t), float(x), float(v)
         hist = self._odom[i]
@@ -444,6 +460,8 @@ class FleetPlanner:
         and the COM velocity at its end (m/s; NaN when not reported: then read off odom, which
         is only as good as the odom sampling around the boundary)."""
         self._out = []
+        if self.phase == "stale":
+            return []
         i = int(swimmer)
         start, disp, period = float(start_time), float(displacement), float(period)
         end_velocity = float(end_velocity)
@@ -492,6 +510,66 @@ class FleetPlanner:
                 self._at_boundary()
         return self._flush()
 
+    def lose_contact(self, reason: str) -> list[float]:
+        """The simulation stopped sending state messages (``reason`` says since when): mode
+        ``stale`` (level STALE), 0 Hz if it was driving (harmless to a dead simulation, and a
+        restarted one that gets the command in force again holds until replanned), and no
+        decision until :meth:`restart`. Goals may still change meanwhile. Returns the commands.
+        """
+        self._out = []
+        if self.phase == "stale":
+            return []
+        self.phase = "stale"
+        self._reason = reason
+        self._choice = None
+        stop = self._pending not in (None, 0.0)
+        if stop:
+            self._send(0.0)
+        self._warn(reason + ("; commanding 0 Hz and waiting for the simulation" if stop else
+                             "; waiting for the simulation"))
+        return self._flush()
+
+    def restart(self, reason: str) -> list[float]:
+        """Forget the swimmers' state (a new simulation, or the old one back after
+        :meth:`lose_contact`) and replan from the next odom samples, as at start-up.
+
+        Kept: the goals, what was learned about each swimmer at each frequency (the
+        measurements, the model's trust, the frequencies probed, the limit on short cycles
+        after late commands) - a restarted simulation of the same swimmers moves the same way;
+        the counters (cycles, moves). Forgotten: positions, velocities, the odom history, the
+        cycle in progress, the move, the rest detection. 0 Hz if something else was in force,
+        so the swimmer stops and the planner starts from rest. Returns the commands.
+        """
+        self._out = []
+        n = self.n
+        self.phase = "init"
+        self.x = np.full(n, np.nan)
+        self.v = np.full(n, np.nan)
+        self.t = math.nan
+        self._t = np.full(n, np.nan)
+        for hist in self._odom:
+            hist.clear()
+        self._dt = np.full(n, np.nan)
+        self._inprog = None
+        self._last = [None] * n
+        self._boundary_end = None
+        self._boundary = {}
+        self._move = None
+        self._x_next = np.full(n, np.nan)
+        self._v_next = np.full(n, np.nan)
+        self._rest_prediction = np.full(n, np.nan)
+        self._begin_rest_wait(learn=False)
+        self._choice = None
+        self._cruise = np.zeros(n)
+        self._reason = ""
+        self._unreachable_logged = None
+        self._plan_cache = None
+        self.goal_reached_at = None
+        if self._pending not in (None, 0.0):
+            self._send(0.0)
+        self._info(reason + "; replanning from the new state")
+        return self._flush()
+
     def status(self) -> PlannerStatus:
         """The current :class:`PlannerStatus`."""
         st = PlannerStatus(tolerance=self.settings.tolerance, cycles=self.cycles_seen,
@@ -525,7 +603,9 @@ class FleetPlanner:
             st.predicted_time_to_goal = 0.0
         st.measured_frequencies = self.meas.count()
         st.plan = self._plan_text(rest)
-        if st.mode == "unreachable":
+        if st.mode == "stale":
+            st.level = _LEVEL_STALE
+        elif st.mode == "unreachable":
             st.level = _LEVEL_ERROR
         elif st.mode == "probing" or not self.model_trusted:
             st.level = _LEVEL_WARN
@@ -1070,6 +1150,8 @@ class FleetPlanner:
     def _mode(self) -> str:
         if self.phase == "init":
             return "waiting"
+        if self.phase == "stale":
+            return "stale"
         if not self._active.any() or self.phase == "idle":
             return "idle"
         if self.phase in ("holding", "unreachable"):

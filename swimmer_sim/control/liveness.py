@@ -45,6 +45,8 @@ class StateLiveness:
         True from :meth:`check` finding a silent swimmer until the next message.
     restarts : int
         Restarts detected (simulation time went backwards).
+    restart_jump : (float, float) or None
+        The last restart's stamps (s): the last one before it and the first after.
     stale_count : int
         Times the simulation went stale.
     """
@@ -62,6 +64,7 @@ class StateLiveness:
         self.stale_since: float | None = None                 # wall time of the last message
         self.restarts = 0
         self.stale_count = 0
+        self.restart_jump: tuple[float, float] | None = None   # (last stamp, new stamp), s
 
     @staticmethod
     def _checked_timeout(value) -> float:
@@ -96,6 +99,7 @@ class StateLiveness:
             last = self._stamp[i]
             if last is not None and stamp < last:
                 self.restarts += 1
+                self.restart_jump = (last, stamp)
                 event = "restart"
                 self._stamp = [None] * self.n
                 self._wall = [None] * self.n

@@ -1,46 +1,16 @@
 """fleet_steer_node: drive every swimmer of a fleet to its goal with the shared frequency only.
 
 The swimmers of a fleet file (``config/fleets/*.yaml``) have their own direction maps d_i(f)
-(:func:`swimmer_sim.control.maps.build_fleet_maps`, batched over swimmers x frequencies); one
-frequency sequence moves the whole vector of positions, and
-:class:`swimmer_sim.control.planner.FleetPlanner` chooses it: decisions at the common cycle
-boundaries, a plan over frequencies of the predicted displacement vector (first cycle from
-rest and glide after a stop included), learning each swimmer's real steps from its cycle
-summaries, 0 Hz when every swimmer is within tolerance, ``unreachable`` (with the reason and no
-command) when the goal vector is outside the fleet's cone. steer_node is the same planner with
-one swimmer.
+(:func:`swimmer_sim.control.maps.build_fleet_maps`); one frequency sequence moves the whole
+vector of positions, and :class:`swimmer_sim.control.planner.FleetPlanner` chooses it (steer_node
+is the same planner with one swimmer). It notices a simulation that went silent (``stale``) or
+restarted.
 
 Run ``fleet_steer_node --ros-args -p fleet_file:=config/fleets/pair.yaml`` beside
-``fleet_sim_node`` with the same file; goals come from the file, from parameters
+``fleet_sim_node`` with the same file; goals come from the file, from the parameters
 ``<name>.goal`` or from each swimmer's ``goal`` topic.
 
-Topics
-------
-- sub ``<name>/odom`` (nav_msgs/Odometry) and ``<name>/cycle`` (geometry_msgs/Vector3Stamped)
-  of every swimmer (relative names: in the node's namespace), as fleet_sim_node publishes them.
-- sub ``<name>/goal`` (std_msgs/Float64, m; reliable, depth 10): that swimmer's goal; NaN
-  clears it (the swimmer then moves freely with the others).
-- pub ``frequency_topic`` (default ``/field/drive_frequency``; std_msgs/Float64, Hz; reliable,
-  depth 10): published when the command changes, and the command in force again when a new
-  subscription matches (a simulation that joins late gets it); 0 = finish the cycle, hold.
-- pub ``fleet_status`` (diagnostic_msgs/DiagnosticStatus; reliable, depth 10): ``name``
-  fleet_steer_node, ``level`` OK / WARN (model distrusted, probing) / ERROR (unreachable),
-  ``message`` the mode (waiting, idle, driving, settling, holding, probing, unreachable),
-  ``hardware_id`` the fleet file, ``values``: commanded_frequency, model_source,
-  predicted_time_to_goal, tolerance, cycles, moves, probes, measured_frequencies, plan (the
-  least-time steady split of what remains), reason, then per swimmer ``<name>.goal``,
-  ``<name>.position``, ``<name>.rest_position_estimate``, ``<name>.distance_to_goal``,
-  ``<name>.best_forward_frequency``, ... (numbers as text, empty = unknown). Published on every
-  change of mode or command, after every cycle summary and at ``status_rate``.
-
-Parameters
-----------
-``fleet_file`` (string, required), ``frequency_topic``, ``max_frequency`` (Hz, default 5: the
-maps' upper end; fleet_sim_node refuses commands above its own), the planner's (tolerance,
-default 0.05 m; hysteresis; min_frequency; map_samples; rest_speed; rest_time;
-max_cycle_map_slope; status_rate), and one ``<name>.goal`` (m, NaN = the file's goal or none)
-per swimmer. Goals, tolerance and hysteresis may change at run time; the others apply at
-start-up. A bad fleet file stops the node with exit status 2 and one line naming its field.
+Topics, status values and parameters: docs/ROS_INTERFACE.md (fleet_steer_node).
 """
 
 from __future__ import annotations
@@ -58,11 +28,12 @@ from .running import run_node
 from .steering import (
     RUNTIME_PARAMETERS,
     PlannerBridge,
+    ThrottledWarning,
     planner_settings,
-    stamp_seconds,
     steering_parameters,
 )
 from .swimmer_params import NodeParameters
+from .topic_types import WrongTypeWatch
 
 __all__ = ["FLEET_STEER_PARAMETERS", "FleetSteerNode", "main"]
 
@@ -76,9 +47,9 @@ FLEET_STEER_PARAMETERS: tuple[ParamSpec, ...] = (
 
 
 def _goal_spec(name: str, default: float) -> ParamSpec:
-    return ParamSpec(f"{name}.goal", default, f"Goal of swimmer {name} (same as a message on "
-                     f"{name}/goal); NaN = none", unit="m", nan_unset=True,
-                     constraints="finite, or NaN")
+    return ParamSpec(f"{name}.goal", default, f"Goal of swimmer {name}; a message on "
+                     f"{name}/goal sets it (so it reads the goal in force); NaN = none", unit="m",
+                     nan_unset=True, constraints="finite, or NaN")
 
 
 class FleetSteerNode:
@@ -108,9 +79,11 @@ class FleetSteerNode:
     def _setup(self):
         from geometry_msgs.msg import Vector3Stamped
         from nav_msgs.msg import Odometry
+        from rclpy.parameter import Parameter
         from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
         from std_msgs.msg import Float64
 
+        self._Parameter = Parameter
         node = self.node
         logger = node.get_logger()
         self.parameters = NodeParameters(node, FLEET_STEER_PARAMETERS)
@@ -153,20 +126,28 @@ class FleetSteerNode:
             node, values["frequency_topic"], command_qos,
             on_resend=lambda f: logger.info(f"{values['frequency_topic']} {f:g} Hz sent again: "
                                             "a new subscriber matched"))
+        self.wrong_types = WrongTypeWatch(node, f"{self.names[0]}/goal", Float64)
+        for name in self.names:
+            self.wrong_types.add(f"{name}/goal", Float64)     # the first one again: no change
+            self.wrong_types.add(f"{name}/odom", Odometry)
+            self.wrong_types.add(f"{name}/cycle", Vector3Stamped)
         self.bridge = PlannerBridge(node, self.planner, self.commands, "fleet_status",
                                     "fleet_steer_node", self.fleet.source,
-                                    float(values["status_rate"]))
+                                    float(values["status_rate"]),
+                                    float(values["stale_timeout"]), self.wrong_types)
+        self.refusals = ThrottledWarning(logger)
+        self.goal_messages = 0        # received on the goal topics
+        self.goal_repeats = 0         # of them equal to the goal in force: no-ops
+        bridge = self.bridge
         self._subs = []
         for i, name in enumerate(self.names):
             self._subs += [
                 node.create_subscription(Odometry, f"{name}/odom",
-                                         lambda msg, i=i: self._on_odom(i, msg), state_qos),
+                                         lambda msg, i=i: bridge.on_odom(i, msg), state_qos),
                 node.create_subscription(Vector3Stamped, f"{name}/cycle",
-                                         lambda msg, i=i: self._on_cycle(i, msg), state_qos),
+                                         lambda msg, i=i: bridge.on_cycle(i, msg), state_qos),
                 node.create_subscription(Float64, f"{name}/goal",
-                                         lambda msg, i=i: self._set_goal(
-                                             i, msg.data, f"{self.names[i]}/goal"),
-                                         command_qos)]
+                                         lambda msg, i=i: self._on_goal(i, msg), command_qos)]
         self.parameters.watch(check=self._check_parameters, apply=self._apply_parameters)
         self.goal_parameters.watch(apply=self._apply_goals)
         goals = [self.goal_parameters.values[f"{n}.goal"] for n in self.names]
@@ -180,24 +161,25 @@ class FleetSteerNode:
         return ", ".join(f"[{lo:.4g}, {hi:.4g}] Hz" for lo, hi in bands) or "none"
 
     # ------------------------------------------------------------------ callbacks
-    def _on_odom(self, i, msg):
-        self.bridge.run(self.planner.on_odom(stamp_seconds(msg.header.stamp),
-                                             msg.pose.pose.position.x,
-                                             msg.twist.twist.linear.x, swimmer=i))
-
-    def _on_cycle(self, i, msg):
-        self.bridge.run(self.planner.on_cycle(stamp_seconds(msg.header.stamp), msg.vector.x,
-                                              msg.vector.y, msg.vector.z, swimmer=i),
-                        status=True)
-
-    def _set_goal(self, i, value, source):
-        value = float(value)
+    def _on_goal(self, i, msg):
+        # one path for a goal: the topic sets <name>.goal, whose callback applies it, so the
+        # parameter always reads the goal in force; a repeated goal changes nothing
+        self.goal_messages += 1
+        key = f"{self.names[i]}.goal"
+        value = float(msg.data)
+        current = self.goal_parameters.values[key]
         if math.isinf(value):
-            self.node.get_logger().warning(f"refused goal {value!r} m from {source}: not "
-                                           f"finite")
+            self.refusals.warn(f"refused goal {value!r} m from {self.names[i]}/goal: not "
+                               f"finite; keeping {current:g} m")
             return
-        self.bridge.run(self.planner.set_goal(None if math.isnan(value) else value, swimmer=i),
-                        status=True)
+        if value == current or (math.isnan(value) and math.isnan(current)):
+            self.goal_repeats += 1
+            return
+        self.node.set_parameters([self._Parameter(key, value=value)])
+
+    def _set_goal(self, i, value):
+        self.bridge.run(self.planner.set_goal(None if math.isnan(value) else float(value),
+                                              swimmer=i), status=True)
 
     # ------------------------------------------------------------------ parameters
     def _check_parameters(self, params):
@@ -213,11 +195,13 @@ class FleetSteerNode:
             self.node.get_logger().info(
                 f"tolerance {self._values['tolerance']:g} m, hysteresis "
                 f"{self._values['hysteresis']:g} m")
+        if "stale_timeout" in changed:
+            self.bridge.set_stale_timeout(changed["stale_timeout"])
+            self.node.get_logger().info(f"stale_timeout {changed['stale_timeout']:g} s")
 
     def _apply_goals(self, changed):
         for key, value in changed.items():
-            name = key[:-len(".goal")]
-            self._set_goal(self.names.index(name), value, f"parameter {key}")
+            self._set_goal(self.names.index(key[:-len(".goal")]), value)
 
     def destroy(self):
         self.node.destroy_node()

@@ -1,48 +1,17 @@
-"""steer_node: drive the swimmer to a goal position by switching its drive frequency.
+"""steer_node: drive one swimmer to a goal position by switching its drive frequency.
 
 In a Carreau-Yasuda fluid the sign of the inchworm's net displacement per cycle depends on the
-drive frequency (paper, sec. "Inchworm in a Carreau-Yasuda Fluid", and the Discussion: "the
-direction of motion can be controlled by the period of oscillation"); this node steers with
-that single actuated degree of freedom. It reads the swimmer and fluid parameters of sim_node
-(:mod:`swimmer_sim.config`, so one params file configures both), computes the swimmer's direction
-map up to ``max_frequency`` (:func:`swimmer_sim.control.maps.build_direction_map`) and leaves
-every decision to :class:`swimmer_sim.control.planner.FleetPlanner`, the fleet planner with one
-swimmer (``fleet_steer_node`` runs the same planner for many).
+drive frequency (paper, sec. "Inchworm in a Carreau-Yasuda Fluid"); this node steers with that
+single actuated degree of freedom. It reads sim_node's swimmer and fluid parameters (one params
+file configures both), computes the swimmer's direction map up to ``max_frequency`` (~60
+periodic orbits, a second or two) and leaves every decision to
+:class:`swimmer_sim.control.planner.FleetPlanner` with one swimmer (``fleet_steer_node`` runs
+it for many). It notices a simulation that went silent (``stale``) or restarted.
 
-Run ``ros2 run swimmer_sim steer_node --ros-args --params-file config/synovial.yaml -p goal:=0.5``
-beside ``sim_node`` with the same params file (or ``steer_node`` from the venv).
+Run ``steer_node --ros-args --params-file config/synovial.yaml -p goal:=0.5`` (or ``ros2 run
+swimmer_sim steer_node ...``) beside ``sim_node`` with the same params file.
 
-Topics (relative names, so a namespace gives many swimmers)
-------------------------------------------------------------
-- sub ``odom`` (nav_msgs/Odometry): COM position and velocity, stamps in simulation time.
-- sub ``cycle`` (geometry_msgs/Vector3Stamped): one summary per completed cycle (stamp = cycle
-  start, x = net displacement m, y = period s, z = COM velocity at the end m/s).
-- sub ``goal`` (std_msgs/Float64, m; reliable, depth 10): target COM position; NaN clears it.
-- pub ``drive_frequency`` (std_msgs/Float64, Hz; reliable, depth 10): published when the
-  command changes, and the command in force again when a new subscription matches (a
-  simulation that joins late gets it); 0 = finish the cycle, then hold.
-- pub ``steer_status`` (diagnostic_msgs/DiagnosticStatus; reliable, depth 10): ``name``
-  steer_node, ``level`` OK / WARN (model distrusted, probing) / ERROR (unreachable),
-  ``message`` the mode (waiting, idle, driving_forward, driving_backward, settling, holding,
-  probing, unreachable), ``hardware_id`` the swimmer, and ``values`` (KeyValue, numbers as text,
-  empty = unknown): goal, position, rest_position_estimate, distance_to_goal,
-  best_forward_frequency, best_forward_speed, best_backward_frequency, best_backward_speed,
-  predicted_step, measured_step, commanded_frequency, model_source (model | measured),
-  predicted_time_to_goal, tolerance, cycles, moves, probes, measured_frequencies, plan,
-  reason. Published on every change of mode or command, after every cycle summary, and at
-  ``status_rate`` (wall clock).
-
-Parameters
-----------
-The swimmer and fluid (:data:`swimmer_sim.config.SWIMMER_PARAMETERS`) and ``max_frequency`` as for
-sim_node, then: goal (m, NaN = none), tolerance (m), hysteresis (m), min_frequency (Hz, the
-low end of the direction map), map_samples (log-spaced frequencies of the map before
-refinement), rest_speed (m/s), rest_time (s), max_cycle_map_slope, status_rate (Hz). ``goal``,
-``tolerance`` and ``hysteresis`` may be changed at run time (ros2 param set); the others apply
-at start-up. Bad values are refused with a reason naming the parameter.
-
-Start-up cost: ~60 periodic orbits (a log grid refined at the flip and the fastest frequencies,
-in batched calls), about a second or two with today's orbit solver.
+Topics, status values and parameters: docs/ROS_INTERFACE.md (steer_node).
 """
 
 from __future__ import annotations
@@ -60,10 +29,11 @@ from .steering import (
     RUNTIME_PARAMETERS,
     STEERING_PARAMETERS,
     PlannerBridge,
+    ThrottledWarning,
     planner_settings,
-    stamp_seconds,
 )
 from .swimmer_params import NodeParameters
+from .topic_types import WrongTypeWatch
 
 __all__ = ["STEER_PARAMETERS", "SteerNode", "main"]
 
@@ -76,8 +46,9 @@ def _max_frequency_spec() -> ParamSpec:
 
 #: Parameters of the steering node itself (besides the swimmer's and max_frequency).
 STEER_PARAMETERS: tuple[ParamSpec, ...] = (
-    ParamSpec("goal", math.nan, "Target COM position (same as a message on the goal topic); "
-              "NaN = no goal", unit="m", nan_unset=True, constraints="finite, or NaN"),
+    ParamSpec("goal", math.nan, "Target COM position; a message on the goal topic sets it "
+              "(so it reads the goal in force); NaN = no goal", unit="m", nan_unset=True,
+              constraints="finite, or NaN"),
     *STEERING_PARAMETERS,
 )
 
@@ -111,9 +82,11 @@ class SteerNode:
     def _setup(self):
         from geometry_msgs.msg import Vector3Stamped
         from nav_msgs.msg import Odometry
+        from rclpy.parameter import Parameter
         from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
         from std_msgs.msg import Float64
 
+        self._Parameter = Parameter
         node = self.node
         self.parameters = NodeParameters(node, (*SWIMMER_PARAMETERS, _max_frequency_spec(),
                                                 *STEER_PARAMETERS))
@@ -149,12 +122,20 @@ class SteerNode:
             node, "drive_frequency", command_qos,
             on_resend=lambda f: logger.info(f"drive_frequency {f:g} Hz sent again: a new "
                                             "subscriber matched"))
+        self.wrong_types = WrongTypeWatch(node, "goal", Float64)
+        self.wrong_types.add("odom", Odometry)
+        self.wrong_types.add("cycle", Vector3Stamped)
         self.bridge = PlannerBridge(node, self.planner, self.commands, "steer_status",
                                     "steer_node", self.config.describe(),
-                                    float(values["status_rate"]))
-        self._odom_sub = node.create_subscription(Odometry, "odom", self._on_odom, state_qos)
-        self._cycle_sub = node.create_subscription(Vector3Stamped, "cycle", self._on_cycle,
-                                                   state_qos)
+                                    float(values["status_rate"]),
+                                    float(values["stale_timeout"]), self.wrong_types)
+        self.refusals = ThrottledWarning(logger)
+        self.goal_messages = 0        # received on the goal topic
+        self.goal_repeats = 0         # of them equal to the goal in force: no-ops
+        self._odom_sub = node.create_subscription(
+            Odometry, "odom", lambda msg: self.bridge.on_odom(0, msg), state_qos)
+        self._cycle_sub = node.create_subscription(
+            Vector3Stamped, "cycle", lambda msg: self.bridge.on_cycle(0, msg), state_qos)
         self._goal_sub = node.create_subscription(Float64, "goal", self._on_goal, command_qos)
         self.parameters.watch(check=self._check_parameters, apply=self._apply_parameters)
         if math.isfinite(values["goal"]):
@@ -166,25 +147,23 @@ class SteerNode:
         return ", ".join(f"[{lo:.4g}, {hi:.4g}] Hz" for lo, hi in bands) or "none"
 
     # ------------------------------------------------------------------ callbacks
-    def _on_odom(self, msg):
-        self.bridge.run(self.planner.on_odom(stamp_seconds(msg.header.stamp),
-                                             msg.pose.pose.position.x,
-                                             msg.twist.twist.linear.x))
-
-    def _on_cycle(self, msg):
-        self.bridge.run(self.planner.on_cycle(stamp_seconds(msg.header.stamp), msg.vector.x,
-                                              msg.vector.y, msg.vector.z), status=True)
-
     def _on_goal(self, msg):
-        self._set_goal(msg.data, "goal topic")
-
-    def _set_goal(self, value, source):
-        value = float(value)
+        # one path for a goal: the topic sets the parameter, whose callback applies it, so the
+        # parameter always reads the goal in force; a repeated goal changes nothing
+        self.goal_messages += 1
+        value = float(msg.data)
         if math.isinf(value):
-            self.node.get_logger().warning(f"refused goal {value!r} m from {source}: not "
-                                           f"finite")
+            self.refusals.warn(f"refused goal {value!r} m from the goal topic: not finite; "
+                               f"keeping {self._values['goal']:g} m")
             return
-        self.bridge.run(self.planner.set_goal(None if math.isnan(value) else value),
+        current = self._values["goal"]
+        if value == current or (math.isnan(value) and math.isnan(current)):
+            self.goal_repeats += 1
+            return
+        self.node.set_parameters([self._Parameter("goal", value=value)])
+
+    def _set_goal(self, value):
+        self.bridge.run(self.planner.set_goal(None if math.isnan(value) else float(value)),
                         status=True)
 
     # ------------------------------------------------------------------ parameters
@@ -202,8 +181,11 @@ class SteerNode:
             self.node.get_logger().info(
                 f"tolerance {self._values['tolerance']:g} m, hysteresis "
                 f"{self._values['hysteresis']:g} m")
+        if "stale_timeout" in changed:
+            self.bridge.set_stale_timeout(changed["stale_timeout"])
+            self.node.get_logger().info(f"stale_timeout {changed['stale_timeout']:g} s")
         if "goal" in changed:
-            self._set_goal(changed["goal"], "parameter")
+            self._set_goal(changed["goal"])
 
     def destroy(self):
         self.node.destroy_node()

@@ -7,16 +7,22 @@ their values into :class:`~swimmer_sim.control.settings.PlannerSettings`, and
 :class:`PlannerBridge` publishes what the planner decides: the commands (through a
 :class:`~.command_publisher.CommandPublisher`, so the command in force reaches a simulation
 that matches late), a diagnostic_msgs/DiagnosticStatus on every change of mode or command, after
-every cycle summary and at ``status_rate`` (wall clock), and the planner's log lines.
+every cycle summary and at ``status_rate`` (wall clock), and the planner's log lines. It also
+feeds the planner the state messages and watches their arrival: a simulation silent for
+``stale_timeout`` is ``stale`` (0 Hz, no decisions), one whose time goes backwards has
+restarted (the planner forgets the swimmers' state and replans). :class:`ThrottledWarning`
+keeps a flood of bad messages from flooding the log.
 """
 
 from __future__ import annotations
+
+import time
 
 from ..config import ParamSpec
 from ..control.settings import PlannerSettings
 
 __all__ = ["STEERING_PARAMETERS", "RUNTIME_PARAMETERS", "planner_settings", "min_below_max",
-           "PlannerBridge", "stamp_seconds"]
+           "PlannerBridge", "ThrottledWarning", "stamp_seconds"]
 
 
 def min_below_max(value, values):
@@ -49,6 +55,10 @@ def steering_parameters(tolerance: float = 0.03) -> tuple[ParamSpec, ...]:
                   positive=True),
         ParamSpec("status_rate", 2.0, "Status publications per wall-clock second (besides "
                   "those on every change)", unit="Hz", range=(0.0, 1e3)),
+        ParamSpec("stale_timeout", 2.0, "Silence of a swimmer's odom and cycle topics (wall "
+                  "clock; at least 5 typical odom spacings) after which the simulation is "
+                  "stale: 0 Hz, no commands until it is back", unit="s", range=(0.05, 1e3),
+                  positive=True),
     )
 
 
@@ -56,7 +66,7 @@ def steering_parameters(tolerance: float = 0.03) -> tuple[ParamSpec, ...]:
 STEERING_PARAMETERS = steering_parameters()
 
 #: Planner parameters that may change at run time (the others apply at start-up).
-RUNTIME_PARAMETERS = ("tolerance", "hysteresis")
+RUNTIME_PARAMETERS = ("tolerance", "hysteresis", "stale_timeout")
 
 
 def planner_settings(values) -> PlannerSettings:
@@ -73,8 +83,42 @@ def stamp_seconds(stamp) -> float:
     return stamp.sec + stamp.nanosec * 1e-9
 
 
+class ThrottledWarning:
+    """One warning that repeats (a flood of bad messages): logged at most once per
+    ``period_s`` (s, steady clock), with the count of those held back since the last one.
+
+    Parameters
+    ----------
+    logger : rclpy logger
+    period_s : float
+    """
+
+    def __init__(self, logger, period_s: float = 5.0):
+        self.logger = logger
+        self.period_s = float(period_s)
+        self.count = 0                    # warnings asked for
+        self.logged = 0                   # and logged
+        self._held = 0
+        self._last: float | None = None
+
+    def warn(self, text: str) -> None:
+        self.count += 1
+        now = time.monotonic()
+        if self._last is not None and now - self._last < self.period_s:
+            self._held += 1
+            return
+        if self._held:
+            text += (f" ({self._held} more like it in the last {now - self._last:.1f} s, "
+                     "not logged)")
+        self.logger.warning(text)
+        self.logged += 1
+        self._held = 0
+        self._last = now
+
+
 class PlannerBridge:
-    """Publishes a planner's commands, status and log on a node.
+    """Feeds a planner the state messages, publishes its commands, status and log on a node,
+    and watches the simulation's liveness (:class:`~swimmer_sim.control.liveness.StateLiveness`).
 
     Parameters
     ----------
@@ -88,19 +132,36 @@ class PlannerBridge:
         ``name`` and ``hardware_id`` of the status message.
     status_rate : float
         Periodic publications per wall-clock second (0: only on changes).
+    stale_timeout : float
+        s (wall clock): silence after which the simulation is stale.
+    wrong_types : WrongTypeWatch, optional
+        Its offenders are listed in the status (``wrong_type_publishers``).
+
+    The status carries the planner's values, then ``state_age`` (s since the last state
+    message of the stalest swimmer, wall clock), ``stale_timeout`` (s), ``restarts`` and
+    ``wrong_type_publishers``.
     """
 
+    #: Looks for silence at most this often (s, wall clock); the stale detection lags the
+    #: timeout by up to this.
+    LIVENESS_PERIOD = 0.1
+
     def __init__(self, node, planner, commands, status_topic: str, status_name: str,
-                 hardware_id: str, status_rate: float):
+                 hardware_id: str, status_rate: float, stale_timeout: float,
+                 wrong_types=None):
         from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
         from rclpy.clock import Clock, ClockType
         from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+        from ..control.liveness import StateLiveness
 
         self.node = node
         self.planner = planner
         self.commands = commands
         self.status_name = status_name
         self.hardware_id = hardware_id
+        self.wrong_types = wrong_types
+        self.liveness = StateLiveness(planner.n, stale_timeout)
         self._DiagnosticStatus, self._KeyValue = DiagnosticStatus, KeyValue
         qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
         self.status_pub = node.create_publisher(DiagnosticStatus, status_topic, qos)
@@ -108,8 +169,58 @@ class PlannerBridge:
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._timer = (node.create_timer(1.0 / status_rate, self.publish_status,
                                          clock=self._steady) if status_rate > 0 else None)
+        self._liveness_timer = node.create_timer(
+            min(self.LIVENESS_PERIOD, stale_timeout / 10.0), self.check_liveness,
+            clock=self._steady)
         self.forward_log()
 
+    # ------------------------------------------------------------------ state messages
+    def on_odom(self, swimmer: int, msg) -> None:
+        """A nav_msgs/Odometry of ``swimmer``."""
+        t = stamp_seconds(msg.header.stamp)
+        self._heard(swimmer, t)
+        self.run(self.planner.on_odom(t, msg.pose.pose.position.x, msg.twist.twist.linear.x,
+                                      swimmer=swimmer))
+
+    def on_cycle(self, swimmer: int, msg) -> None:
+        """A geometry_msgs/Vector3Stamped cycle summary of ``swimmer``."""
+        self._heard(swimmer, None)
+        self.run(self.planner.on_cycle(stamp_seconds(msg.header.stamp), msg.vector.x,
+                                       msg.vector.y, msg.vector.z, swimmer=swimmer),
+                 status=True)
+
+    def _heard(self, swimmer, stamp):
+        live = self.liveness
+        silent = live.stale_since
+        event = live.heard(swimmer, time.monotonic(), stamp)
+        if event == "restart":
+            before, after = live.restart_jump
+            self.run(self.planner.restart(
+                f"simulation restarted (restart {live.restarts}): odom time went back from "
+                f"{before:.6g} s to {after:.6g} s"), status=True)
+        elif event == "resumed":
+            self.run(self.planner.restart(
+                f"state messages again after {time.monotonic() - silent:.2f} s of silence"),
+                status=True)
+
+    def check_liveness(self) -> None:
+        """Timer: the simulation goes stale after ``stale_timeout`` of silence."""
+        live = self.liveness
+        now = time.monotonic()
+        if live.check(now):
+            i = live.silent_swimmer(now)
+            who = "" if self.planner.n == 1 or i is None else f" of {self.planner.names[i]}"
+            age = now - live.stale_since
+            self.run(self.planner.lose_contact(
+                f"stale: no odom or cycle message{who} for {age:.2f} s (timeout "
+                f"{live.timeout(i if i is not None else 0):.3g} s): the simulation stopped, "
+                "paused or died"), status=True)
+
+    def set_stale_timeout(self, value: float) -> None:
+        """Change the stale timeout (s); the check period stays as at start-up."""
+        self.liveness.set_timeout(value)
+
+    # ------------------------------------------------------------------ output
     def run(self, commands, status: bool = False):
         """Publish ``commands`` (Hz, in order), the log, and the status when something changed
         (or ``status``)."""
@@ -131,6 +242,16 @@ class PlannerBridge:
             else:
                 logger.info(event.text)
 
+    def liveness_values(self) -> list[tuple[str, str]]:
+        """The status values of the liveness and graph watches."""
+        live = self.liveness
+        age = live.silent_for(time.monotonic())
+        return [("state_age", "" if age != age else f"{age:.3f}"),
+                ("stale_timeout", f"{live.stale_timeout:g}"),
+                ("restarts", str(live.restarts)),
+                ("wrong_type_publishers",
+                 self.wrong_types.describe() if self.wrong_types is not None else "")]
+
     def publish_status(self):
         st = self.planner.status()
         msg = self._DiagnosticStatus()
@@ -138,6 +259,7 @@ class PlannerBridge:
         msg.level = bytes([st.level])
         msg.message = st.mode
         msg.hardware_id = self.hardware_id
-        msg.values = [self._KeyValue(key=k, value=v) for k, v in st.key_values()]
+        msg.values = [self._KeyValue(key=k, value=v)
+                      for k, v in (*st.key_values(), *self.liveness_values())]
         self.status_pub.publish(msg)
         self._last_key = (self.planner.mode, self.planner.commanded)

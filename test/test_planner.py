@@ -506,3 +506,78 @@ def test_time_to_go_is_the_linear_program():
     ttg = TimeToGo(line, np.ones(2), perpendicular=0.01)
     time, _ = ttg(np.array([[1.0, 1.0, 1.005], [-1.0, 1.0, -0.995]]))
     assert time[0] == pytest.approx(1.0) and math.isinf(time[1]) and math.isfinite(time[2])
+
+
+# ---------------------------------------------------------------------------------- liveness
+def test_lost_contact_stops_and_a_restart_replans_keeping_what_was_learned():
+    """The simulation dies while driving (lose_contact), a new one starts at t = 0, x = 0."""
+    table = toy_table()
+    planner = FleetPlanner(table, PlannerSettings(tolerance=0.03))
+    plant = ToyPlant(lambda f: float(toy_step(f)))
+    run(planner, plant, [(0.1, -10.0)], 1.2)
+    assert planner.mode == "driving_backward"
+    learned = planner.measured("step")
+    assert learned                                        # steady cycles at 5 Hz measured
+    commands = planner.lose_contact("stale: no odom for 2.1 s")
+    status = planner.status()
+    assert commands == [0.0] and status.mode == "stale" and status.level == 3
+    assert status.reason == "stale: no odom for 2.1 s" and status.commanded_frequency == 0.0
+    assert planner.lose_contact("again") == []           # once
+    assert planner.on_odom(3.1, -1.0, 0.0) == [] and planner.mode == "stale"
+    assert planner.on_cycle(3.0, -0.4, 0.5, 0.0) == [] and planner.cycles_seen == status.cycles
+    assert planner.set_goal(-2.0) == [] and planner.mode == "stale" and planner.goal == -2.0
+    commands = planner.restart("simulation restarted")
+    assert commands == [] and planner.mode == "waiting"   # 0 Hz is in force already
+    assert math.isnan(planner.status().position)
+    assert planner.measured("step") == learned
+    fresh = ToyPlant(lambda f: float(toy_step(f)))        # from t = 0 at x = 0
+    record = run(planner, fresh, [], 20.0, until=lambda p: p.mode == "holding")
+    assert planner.mode == "holding" and abs(x_end(record) + 2.0) <= 0.03
+    assert fresh.commands[0][1] > 0 and fresh.commands[-1][1] == 0.0
+    log = " ".join(e.text for e in planner.drain_log())
+    assert "commanding 0 Hz" in log and "simulation restarted; replanning" in log
+
+
+def test_a_restart_while_driving_stops_first():
+    planner = FleetPlanner(toy_table(), PlannerSettings(tolerance=0.03))
+    plant = ToyPlant(lambda f: float(toy_step(f)))
+    run(planner, plant, [(0.1, -10.0)], 1.2)
+    assert planner.commanded > 0
+    assert planner.restart("simulation restarted") == [0.0]
+    assert planner.mode == "waiting" and planner.goal == -10.0
+
+
+def test_state_liveness_stale_resumed_restart():
+    from swimmer_sim.control import StateLiveness
+
+    with pytest.raises(ValueError):
+        StateLiveness(1, 0.0)
+    live = StateLiveness(1, stale_timeout=2.0)
+    assert not live.check(100.0) and math.isnan(live.silent_for(100.0))   # never heard
+    for k in range(50):                           # 50 Hz wall, sim time at half speed
+        assert live.heard(0, k * 0.02, k * 0.01) is None
+    last = 49 * 0.02
+    assert live.timeout(0) == 2.0                 # 5 spacings of 0.02 s are less
+    assert not live.check(last + 1.99) and not live.stale
+    assert live.check(last + 2.01) and live.stale and live.stale_count == 1
+    assert live.stale_since == last and live.silent_for(last + 2.5) == pytest.approx(2.5)
+    assert not live.check(last + 3.0)             # reported once
+    assert live.heard(0, last + 3.0, 0.5) == "resumed" and not live.stale   # time goes on
+    assert live.heard(0, last + 3.02, 0.0) == "restart"                     # time went back
+    assert live.restarts == 1 and live.restart_jump == (0.5, 0.0)
+    assert live.heard(0, last + 3.04, None) is None                 # a cycle summary
+
+
+def test_state_liveness_slow_simulation_and_fleet_restart_counted_once():
+    from swimmer_sim.control import StateLiveness
+
+    live = StateLiveness(2, stale_timeout=2.0)
+    for k in range(10):                           # one sample a second (real-time factor 0.01)
+        live.heard(0, float(k), k * 0.01)
+        live.heard(1, float(k), k * 0.01)
+    assert live.timeout(0) == pytest.approx(5.0)
+    assert not live.check(9.0 + 4.9) and live.check(9.0 + 5.1)
+    assert live.heard(0, 20.0, 0.0) == "restart"
+    assert live.heard(1, 20.0, 0.0) is None       # one clock: the other swimmer's stamps
+    assert live.restarts == 1                     # were forgotten with it
+    assert live.silent_swimmer(21.0) is None

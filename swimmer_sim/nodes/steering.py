@@ -2,9 +2,10 @@
 
 Both nodes run the one planner, :class:`swimmer_sim.control.planner.FleetPlanner` (steer_node
 with one swimmer). :data:`STEERING_PARAMETERS` are its ROS parameters (tolerance, rest
-detection, the map's range and resolution, the status rate), :func:`planner_settings` turns
-their values into :class:`~swimmer_sim.control.settings.PlannerSettings`, and
-:class:`PlannerBridge` publishes what the planner decides: the commands (through a
+detection, the map's range and resolution, the status rate, the stale timeout),
+:func:`planner_settings` turns their values into
+:class:`~swimmer_sim.control.settings.PlannerSettings`, and :class:`PlannerBridge`
+publishes what the planner decides: the commands (through a
 :class:`~.command_publisher.CommandPublisher`, so the command in force reaches a simulation
 that matches late), a diagnostic_msgs/DiagnosticStatus on every change of mode or command, after
 every cycle summary and at ``status_rate`` (wall clock), and the planner's log lines. It also

@@ -13,7 +13,7 @@ warning). Expected:
   callbacks would fall behind by far more);
 * sim_node's and steer_node's resident memory (VmRSS) after the flood is within
   :data:`RSS_GROWTH` of what it was after a warm-up, before it (repeated commands keep
-  nothing);
+  nothing; the recorder's is printed);
 * steer_node applied and logged the goal once, and its refusals are throttled: at most one
   warning per 5 s.
 """
@@ -82,7 +82,7 @@ def test_command_flood(rclpy_context, start_node, ros_env, tmp_path, recorder_st
         warm_until = time.monotonic() + BEFORE_SECONDS
         wait_for_nodes(procs, lambda: time.monotonic() >= warm_until, BEFORE_SECONDS + 1.0,
                        spin=spin, message="the warm-up")
-        rss_before = {p.name: rss_bytes(p.pid) for p in (sim, steer)}
+        rss_before = {p.name: rss_bytes(p.pid) for p in procs}
         flood = subprocess.Popen([sys.executable, str(FLOOD), namespace, str(FLOOD_SECONDS),
                                   str(FLOOD_RATE)], env=ros_env, stdout=subprocess.PIPE,
                                  stderr=subprocess.STDOUT, text=True)
@@ -97,7 +97,7 @@ def test_command_flood(rclpy_context, start_node, ros_env, tmp_path, recorder_st
         assert "error" not in report, output
         settle_until = time.monotonic() + 1.0         # the queues drain
         wait_for_nodes(procs, lambda: time.monotonic() >= settle_until, 2.0, spin=spin)
-        rss_after = {p.name: rss_bytes(p.pid) for p in (sim, steer)}
+        rss_after = {p.name: rss_bytes(p.pid) for p in procs}
         status.wait(lambda: status.count(f"{namespace}/goal", "messages") > 0, 10.0, procs,
                     "the recorder to record goals")
         recorded = {t: status.count(f"{namespace}/{t}", "messages")
@@ -136,7 +136,8 @@ def test_command_flood(rclpy_context, start_node, ros_env, tmp_path, recorder_st
     assert report["rate_per_topic"] >= MIN_FLOOD_RATE
     assert before == pytest.approx(PUBLISH_RATE, rel=RATE_TOLERANCE)
     assert during == pytest.approx(before, rel=RATE_TOLERANCE)
-    assert all(g < RSS_GROWTH for g in growth.values()), growth
+    # the recorder's growth is printed, not bounded: it keeps chunks until they are written
+    assert all(growth[p.name] < RSS_GROWTH for p in (sim, steer)), growth
     assert steer_output.count("]: goal 0 m\n") == 1, steer_output[-3000:]   # applied once
     assert 1 <= refusals <= FLOOD_SECONDS / 5.0 + 1
     assert "Traceback" not in sim_output + steer_output + rec_output

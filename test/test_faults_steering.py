@@ -128,6 +128,7 @@ def test_steer_node_survives_a_killed_and_restarted_sim_node(rclpy_context, star
     assert stale.level == STALE_LEVEL
     assert float(values["state_age"]) >= STALE_TIMEOUT
     assert "stale: no odom or cycle message" in values["reason"]
+    assert values["wrong_type_publishers"] == ""          # sim_node's types are the expected
     assert after_kill == [0.0] and still_stale        # one stop, then nothing
     assert abs(x_end - goal) <= float(values["tolerance"])
     assert any(f > 0 for f in commands_after) and commands_after[-1] == 0.0
@@ -196,6 +197,7 @@ def test_fleet_steer_node_survives_a_killed_and_restarted_fleet_sim_node(rclpy_c
     assert stale.level == STALE_LEVEL
     assert after_kill == [0.0]
     assert Timed.values(resumed)["restarts"] == "1" and resumed.message != "stale"
+    assert Timed.values(resumed)["wrong_type_publishers"] == ""
     assert output.count("simulation restarted") == 1       # one clock: one restart
 
 
@@ -262,7 +264,8 @@ def test_wrong_type_publisher_and_goal_parameter(rclpy_context, capfd):
         wait_for(lambda: steer.goal_messages == len(sent) + 1, 10.0, spin=spin,
                  message="the NaN goal received")
         assert math.isnan(goal_parameter()) and steer.planner.goal is None
-        assert steer.wrong_types.check()                   # still there, not warned again
+        # still there, not warned again; the Float64 publisher is not one
+        assert [o.type for o in steer.wrong_types.check()] == ["std_msgs/msg/String"]
     finally:
         executor.shutdown(timeout_sec=1.0)
         node.destroy_node()

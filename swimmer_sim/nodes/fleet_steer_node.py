@@ -60,6 +60,18 @@ class FleetSteerNode:
     context, cli_args, parameter_overrides : passed to ``rclpy.node.Node``.
     node_name, namespace : of the rclpy node.
 
+    Attributes
+    ----------
+    planner : FleetPlanner
+    bridge : PlannerBridge
+        Feeds the planner, publishes its commands and status, watches liveness.
+    wrong_types : WrongTypeWatch
+        Publishers of another type on the goal, odom and cycle topics.
+    refusals : ThrottledWarning
+        The refused (infinite) goals.
+    goal_messages, goal_repeats : int
+        Messages on the goal topics, and those equal to the goal in force (no-ops).
+
     Raises :class:`~swimmer_sim.config.ParameterError` (naming the parameter) for bad start-up
     parameters, a bad fleet file included.
     """

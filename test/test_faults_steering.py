@@ -35,19 +35,19 @@ STALE_LEVEL = b"\x03"    # diagnostic_msgs/DiagnosticStatus.STALE
 
 
 class Timed:
-    """Wall-clock arrival times of a probe's commands and statuses."""
+    """Wall-clock arrival times of the commands and statuses, received by ``node``."""
 
-    def __init__(self, probe, status_topic="steer_status", command_topic="drive_frequency"):
+    def __init__(self, node, status_topic="steer_status", command_topic="drive_frequency"):
         from diagnostic_msgs.msg import DiagnosticStatus
         from rclpy.qos import QoSProfile, ReliabilityPolicy
         from std_msgs.msg import Float64
 
         reliable = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
         self.commands, self.status = [], []
-        probe.node.create_subscription(
+        node.create_subscription(
             Float64, command_topic, lambda m: self.commands.append((time.monotonic(), m.data)),
             reliable)
-        probe.node.create_subscription(
+        node.create_subscription(
             DiagnosticStatus, status_topic,
             lambda m: self.status.append((time.monotonic(), m)), reliable)
 
@@ -74,7 +74,7 @@ def test_steer_node_survives_a_killed_and_restarted_sim_node(rclpy_context, star
     sim = start_node("sim_node", *sim_args)
     steer = start_node("steer_node", *common, "-p", f"stale_timeout:={STALE_TIMEOUT}", *ns)
     probe = Probe(rclpy_context, namespace)
-    timed = Timed(probe)
+    timed = Timed(probe.node)
     goal = 0.5                                    # forward band: ~15 cycles of ~4 s
     failure = None
     try:
@@ -152,13 +152,7 @@ def test_fleet_steer_node_survives_a_killed_and_restarted_fleet_sim_node(rclpy_c
     node = rclpy.create_node("fleet_fault_probe", namespace=namespace, context=rclpy_context)
     executor = SingleThreadedExecutor(context=rclpy_context)
     executor.add_node(node)
-
-    class _Probe:
-        pass
-
-    holder = _Probe()
-    holder.node = node
-    timed = Timed(holder, "fleet_status", f"{namespace}/field/drive_frequency")
+    timed = Timed(node, "fleet_status", f"{namespace}/field/drive_frequency")
     spin = lambda t: executor.spin_once(timeout_sec=t)  # noqa: E731
     failure = None
     try:

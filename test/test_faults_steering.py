@@ -168,10 +168,15 @@ def test_fleet_steer_node_survives_a_killed_and_restarted_fleet_sim_node(rclpy_c
         stale_at, stale = timed.first(lambda m: m.message == "stale", killed_at)
         sim2 = start_node("fleet_sim_node", *sim_args)
         restarted_at = time.monotonic()
+        # the restart in a status, then a command to move (the two topics are not ordered
+        # with respect to each other)
+        wait_for_nodes((sim2, steer), lambda: timed.first(
+            lambda m: m.message != "stale" and Timed.values(m)["restarts"] == "1",
+            restarted_at), START_TIMEOUT, spin=spin, message="the restart detected")
+        resumed = timed.first(lambda m: m.message != "stale", restarted_at)[1]
         wait_for_nodes((sim2, steer), lambda: any(
-            t > restarted_at and f > 0 for t, f in timed.commands), START_TIMEOUT, spin=spin,
+            t > restarted_at and f > 0 for t, f in timed.commands), 30.0, spin=spin,
             message="steering resumed after the restart")
-        resumed = timed.status[-1][1]
         after_kill = [f for t, f in timed.commands if killed_at < t < restarted_at]
     except AssertionError as exc:
         failure = exc
@@ -183,6 +188,7 @@ def test_fleet_steer_node_survives_a_killed_and_restarted_fleet_sim_node(rclpy_c
         raise AssertionError(f"{failure}\nfleet_steer_node's log:\n{output[-5000:]}") from (
             failure)
     assert code_steer == 0, output
+    assert output.count("simulation restarted") == 1, output      # one clock: one restart
     detection = stale_at - killed_at
     print(f"\nSIGKILL of fleet_sim_node: stale reported after {detection:.3f} s "
           f"(stale_timeout {STALE_TIMEOUT} s); then {Timed.values(resumed)['restarts']} "
@@ -190,9 +196,8 @@ def test_fleet_steer_node_survives_a_killed_and_restarted_fleet_sim_node(rclpy_c
     assert STALE_TIMEOUT - 0.1 <= detection <= STALE_TIMEOUT + MARGIN
     assert stale.level == STALE_LEVEL
     assert after_kill == [0.0]
-    assert Timed.values(resumed)["restarts"] == "1" and resumed.message != "stale"
+    assert Timed.values(resumed)["restarts"] == "1" and resumed.message != "stale", output
     assert Timed.values(resumed)["wrong_type_publishers"] == ""
-    assert output.count("simulation restarted") == 1       # one clock: one restart
 
 
 def test_wrong_type_publisher_and_goal_parameter(rclpy_context, capfd):

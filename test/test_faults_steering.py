@@ -6,7 +6,9 @@ the wrong type, goals through the parameter (issue 16, item 7).
    no later than the timeout allows; no command after the one 0 Hz; a new sim_node (time and
    position from 0) is reported as a restart and the swimmer is steered to the goal again.
 2. The same for fleet_steer_node + fleet_sim_node (the pair): stale, then the restart counted
-   once for the fleet and steering resumed.
+   once for the fleet and steering resumed. (fleet_sim_node is discovered slowly enough that
+   its time is often past the old one's by its first message: then the restart is known from
+   the new odom publisher in the graph, not from the time.)
 3. In process: a std_msgs/String publisher on ``goal`` is warned about and listed in the
    status, and the node goes on; goals from the topic read back through the GetParameters
    service, a repeated goal is neither applied nor logged again, refused goals are throttled.
@@ -190,9 +192,11 @@ def test_fleet_steer_node_survives_a_killed_and_restarted_fleet_sim_node(rclpy_c
     assert code_steer == 0, output
     assert output.count("simulation restarted") == 1, output      # one clock: one restart
     detection = stale_at - killed_at
+    how = "a new odom publisher" if "a new odom publisher" in output else "time went back"
     print(f"\nSIGKILL of fleet_sim_node: stale reported after {detection:.3f} s "
           f"(stale_timeout {STALE_TIMEOUT} s); then {Timed.values(resumed)['restarts']} "
-          f"restart, mode {resumed.message}")
+          f"restart ({how}), "
+          f"mode {resumed.message}")
     assert STALE_TIMEOUT - 0.1 <= detection <= STALE_TIMEOUT + MARGIN
     assert stale.level == STALE_LEVEL
     assert after_kill == [0.0]

@@ -566,6 +566,13 @@ def test_state_liveness_stale_resumed_restart():
     assert live.heard(0, last + 3.02, 0.0) == "restart"                     # time went back
     assert live.restarts == 1 and live.restart_jump == (0.5, 0.0)
     assert live.heard(0, last + 3.04, None) is None                 # a cycle summary
+    # a new simulation that ran past the old one's time before its first message arrived:
+    # the caller knows it from the graph
+    assert live.check(last + 6.0)
+    assert live.heard(0, last + 7.0, 40.0) == "resumed"
+    live.declare_restart(0)
+    assert live.restarts == 2 and live.restart_jump == (0.0, 40.0)
+    assert live.heard(0, last + 7.02, 40.01) is None
 
 
 def test_state_liveness_slow_simulation_and_fleet_restart_counted_once():

@@ -13,7 +13,9 @@ apart from the arrival times (wall clock, s) and the stamps (simulation time, s)
   backwards: a new simulation from t = 0). Every swimmer's last stamp is forgotten then (one
   simulation, one clock), so a fleet's restart counts once.
 * **resumed**: messages again after ``stale``, with time going on (the same simulation, e.g.
-  resumed after a pause).
+  resumed after a pause) - unless the caller knows better: a simulation restarted fast can
+  run past the old one's last time before its first message arrives, so the nodes also look
+  for a new publisher in the ROS graph and then call :meth:`StateLiveness.declare_restart`.
 
 Cycle summaries refresh the arrival time only: their stamp is the start of the cycle, earlier
 than the latest odom sample by design.
@@ -65,6 +67,7 @@ class StateLiveness:
         self.restarts = 0
         self.stale_count = 0
         self.restart_jump: tuple[float, float] | None = None   # (last stamp, new stamp), s
+        self._jump: tuple[float | None, float | None] = (None, None)   # of the last odom
 
     @staticmethod
     def _checked_timeout(value) -> float:
@@ -97,13 +100,10 @@ class StateLiveness:
         if stamp is not None:
             stamp = float(stamp)
             last = self._stamp[i]
+            self._jump = (last, stamp)
             if last is not None and stamp < last:
-                self.restarts += 1
-                self.restart_jump = (last, stamp)
                 event = "restart"
-                self._stamp = [None] * self.n
-                self._wall = [None] * self.n
-                self._spacing = [math.nan] * self.n
+                self._forget(i)
             self._stamp[i] = stamp
         previous = self._wall[i]
         if previous is not None and not self.stale:
@@ -117,6 +117,23 @@ class StateLiveness:
             self.stale_since = None
             event = event or "resumed"
         return event
+
+    def _forget(self, swimmer: int):
+        """A restart: count it, forget every swimmer's stamps and arrivals but this one's."""
+        self.restarts += 1
+        self.restart_jump = self._jump
+        wall = self._wall[swimmer]
+        self._stamp = [None] * self.n
+        self._wall = [None] * self.n
+        self._spacing = [math.nan] * self.n
+        self._wall[swimmer] = wall
+
+    def declare_restart(self, swimmer: int) -> None:
+        """The message :meth:`heard` just reported as "resumed" came from a new simulation
+        after all (known otherwise, e.g. a new publisher in the ROS graph: a simulation
+        restarted fast runs past the old one's last time before its first message arrives)."""
+        self._forget(int(swimmer))
+        self._stamp[int(swimmer)] = self._jump[1]
 
     def silent_for(self, wall_time: float) -> float:
         """The longest silence (s) among the swimmers heard from; NaN before any message."""

@@ -146,7 +146,8 @@ class FleetSteerNode:
         self.bridge = PlannerBridge(node, self.planner, self.commands, "fleet_status",
                                     "fleet_steer_node", self.fleet.source,
                                     float(values["status_rate"]),
-                                    float(values["stale_timeout"]), self.wrong_types)
+                                    float(values["stale_timeout"]),
+                                    [f"{name}/odom" for name in self.names], self.wrong_types)
         self.refusals = ThrottledWarning(logger)
         self.goal_messages = 0        # received on the goal topics
         self.goal_repeats = 0         # of them equal to the goal in force: no-ops

@@ -140,7 +140,8 @@ class SteerNode:
         self.bridge = PlannerBridge(node, self.planner, self.commands, "steer_status",
                                     "steer_node", self.config.describe(),
                                     float(values["status_rate"]),
-                                    float(values["stale_timeout"]), self.wrong_types)
+                                    float(values["stale_timeout"]), ["odom"],
+                                    self.wrong_types)
         self.refusals = ThrottledWarning(logger)
         self.goal_messages = 0        # received on the goal topic
         self.goal_repeats = 0         # of them equal to the goal in force: no-ops

@@ -135,6 +135,9 @@ class PlannerBridge:
         Periodic publications per wall-clock second (0: only on changes).
     stale_timeout : float
         s (wall clock): silence after which the simulation is stale.
+    odom_topics : sequence of str
+        Each swimmer's odom topic (as the node subscribes it): a publisher there that was not
+        in the graph when the simulation went stale means a new simulation.
     wrong_types : WrongTypeWatch, optional
         Its offenders are listed in the status (``wrong_type_publishers``).
 
@@ -149,7 +152,7 @@ class PlannerBridge:
 
     def __init__(self, node, planner, commands, status_topic: str, status_name: str,
                  hardware_id: str, status_rate: float, stale_timeout: float,
-                 wrong_types=None):
+                 odom_topics, wrong_types=None):
         from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
         from rclpy.clock import Clock, ClockType
         from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -163,6 +166,8 @@ class PlannerBridge:
         self.hardware_id = hardware_id
         self.wrong_types = wrong_types
         self.liveness = StateLiveness(planner.n, stale_timeout)
+        self.odom_topics = [node.resolve_topic_name(t) for t in odom_topics]
+        self._stale_publishers: set[bytes] = set()     # odom writers in the graph at stale
         self._DiagnosticStatus, self._KeyValue = DiagnosticStatus, KeyValue
         qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
         self.status_pub = node.create_publisher(DiagnosticStatus, status_topic, qos)
@@ -199,6 +204,14 @@ class PlannerBridge:
             self.run(self.planner.restart(
                 f"simulation restarted (restart {live.restarts}): odom time went back from "
                 f"{before:.6g} s to {after:.6g} s"), status=True)
+        elif event == "resumed" and self._odom_publishers(swimmer) - self._stale_publishers:
+            # time went on, but from a publisher that was not there: a new simulation that ran
+            # past the old one's last time before its first message arrived
+            live.declare_restart(swimmer)
+            before, after = live.restart_jump
+            self.run(self.planner.restart(
+                f"simulation restarted (restart {live.restarts}): a new odom publisher, at "
+                f"t = {after:.6g} s (the last one stopped at {before:.6g} s)"), status=True)
         elif event == "resumed":
             self.run(self.planner.restart(
                 f"state messages again after {time.monotonic() - silent:.2f} s of silence"),
@@ -209,6 +222,8 @@ class PlannerBridge:
         live = self.liveness
         now = time.monotonic()
         if live.check(now):
+            self._stale_publishers = set().union(
+                *(self._odom_publishers(k) for k in range(self.planner.n)))
             i = live.silent_swimmer(now)
             who = "" if self.planner.n == 1 or i is None else f" of {self.planner.names[i]}"
             age = now - live.stale_since
@@ -216,6 +231,11 @@ class PlannerBridge:
                 f"stale: no odom or cycle message{who} for {age:.2f} s (timeout "
                 f"{live.timeout(i if i is not None else 0):.3g} s): the simulation stopped, "
                 "paused or died"), status=True)
+
+    def _odom_publishers(self, swimmer: int) -> set[bytes]:
+        """The endpoint GIDs of the odom publishers of ``swimmer`` in the ROS graph."""
+        return {bytes(info.endpoint_gid)
+                for info in self.node.get_publishers_info_by_topic(self.odom_topics[swimmer])}
 
     def set_stale_timeout(self, value: float) -> None:
         """Change the stale timeout (s); the check period stays as at start-up."""

@@ -15,6 +15,9 @@ from dataclasses import dataclass
 
 __all__ = ["WrongTypeWatch", "WrongTypePublisher", "type_name"]
 
+#: The graph's node name of an endpoint whose participant's node list has not arrived yet.
+_UNKNOWN_NODE = "_NODE_NAME_UNKNOWN_"
+
 
 def type_name(msg_type) -> str:
     """The ROS name of a message class (``std_msgs/msg/Float64``), or the string given."""
@@ -76,8 +79,8 @@ class WrongTypeWatch:
         found, keys = [], set()
         for topic, expected in self._expected.items():
             for info in self.node.get_publishers_info_by_topic(topic):
-                if info.topic_type == expected:
-                    continue
+                if info.topic_type == expected or info.node_name == _UNKNOWN_NODE:
+                    continue        # (a node not yet discovered in full: at the next look)
                 ns = info.node_namespace.rstrip("/")
                 offender = WrongTypePublisher(topic, f"{ns}/{info.node_name}", info.topic_type,
                                               expected)

@@ -9,7 +9,9 @@ the wrong type, goals through the parameter (issue 16, item 7).
    once for the fleet and steering resumed. (fleet_sim_node is discovered slowly enough that
    its time is often past the old one's by its first message: then the restart is known from
    the new odom publisher in the graph, not from the time.)
-3. In process: a std_msgs/String publisher on ``goal`` is warned about and listed in the
+3. In process, odom from a probe: a pause is not a restart; a new publisher whose time is past
+   the old one's is.
+4. In process: a std_msgs/String publisher on ``goal`` is warned about and listed in the
    status, and the node goes on; goals from the topic read back through the GetParameters
    service, a repeated goal is neither applied nor logged again, refused goals are throttled.
 """
@@ -280,3 +282,56 @@ def test_wrong_type_publisher_and_goal_parameter(rclpy_context, capfd):
     assert err.count("goal 0.3 m") == 1, err              # applied and logged once
     assert err.count("refused goal inf m from the goal topic") == 1, err
     assert "refused goal -inf" not in err
+
+
+def test_restart_known_from_a_new_publisher_and_pause_is_not_a_restart(rclpy_context):
+    """In process, odom from a probe: a pause (the same publisher, time going on) is resumed,
+    not a restart; a new publisher whose time is already past the old one's is a restart."""
+    import rclpy
+    from nav_msgs.msg import Odometry
+    from rclpy.executors import SingleThreadedExecutor
+
+    from swimmer_sim.nodes.steer_node import SteerNode
+
+    namespace = f"/newpub_{uuid.uuid4().hex[:8]}"
+    timeout = 0.2                        # s: the smallest stale_timeout allowed is 0.05 s
+    steer = SteerNode(context=rclpy_context, cli_args=[
+        "--ros-args", "--params-file", str(ROOT / "config" / "steer_synovial.yaml"),
+        "-p", "map_samples:=10.0", "-p", "status_rate:=0.0", "-p", f"stale_timeout:={timeout}",
+        "-r", f"__ns:={namespace}"])
+    node = rclpy.create_node("odom_probe", namespace=namespace, context=rclpy_context)
+    executor = SingleThreadedExecutor(context=rclpy_context)
+    executor.add_node(steer.node)
+    executor.add_node(node)
+    spin = lambda t: executor.spin_once(timeout_sec=t)  # noqa: E731
+    live = steer.bridge.liveness
+    try:
+        def publish(pub, t0, samples):
+            msg = Odometry()
+            for k in range(samples):             # at rest at x = 0, 100 samples per second
+                t = t0 + k * 0.01
+                msg.header.stamp.sec, msg.header.stamp.nanosec = int(t), int(t % 1 * 1e9)
+                pub.publish(msg)
+                spin(0.005)
+
+        first = node.create_publisher(Odometry, "odom", 100)
+        wait_for(lambda: first.get_subscription_count() > 0, 10.0, spin=spin,
+                 message="steer_node's odom subscription matched")
+        publish(first, 0.0, 20)
+        wait_for(lambda: live.stale, 5.0, spin=spin, message="stale")
+        publish(first, 10.0, 5)                  # the same publisher, later: a pause ended
+        wait_for(lambda: not live.stale, 5.0, spin=spin, message="resumed")
+        assert live.restarts == 0 and steer.planner.mode != "stale"
+        wait_for(lambda: live.stale, 5.0, spin=spin, message="stale again")
+        node.destroy_publisher(first)
+        second = node.create_publisher(Odometry, "odom", 100)
+        wait_for(lambda: second.get_subscription_count() > 0, 10.0, spin=spin,
+                 message="the new publisher matched")
+        publish(second, 30.0, 5)                 # past the old time, from a new publisher
+        wait_for(lambda: not live.stale, 5.0, spin=spin, message="the new publisher heard")
+        assert live.restarts == 1 and live.restart_jump == pytest.approx((10.04, 30.0), abs=1e-6)
+        assert steer.planner.mode != "stale"
+    finally:
+        executor.shutdown(timeout_sec=1.0)
+        node.destroy_node()
+        steer.destroy()

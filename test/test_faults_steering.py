@@ -264,7 +264,7 @@ def test_wrong_type_publisher_and_goal_parameter(rclpy_context, capfd):
                  message=lambda: f"{len(sent)} goals received (got {steer.goal_messages})")
         assert goal_parameter() == 0.3 and steer.planner.goal == 0.3
         assert steer.goal_repeats == 4                    # 0.3 four more times: no-ops
-        assert steer.refusals.count == 2 and steer.refusals.logged == 1   # throttled
+        assert steer.refusals.logged == 1 and steer.refusals.suppressed == 1   # throttled
         goals.publish(Float64(data=math.nan))              # NaN clears it
         wait_for(lambda: steer.goal_messages == len(sent) + 1, 10.0, spin=spin,
                  message="the NaN goal received")

@@ -152,3 +152,21 @@ def test_repeat_throttle_forgets_the_oldest_key_beyond_its_size():
         assert throttle.check(key, 0.0) == 0
     assert throttle.check("a", 1.0) == 0                # forgotten: logged again
     assert throttle.check("c", 1.0) is None
+
+
+def test_repeat_throttle_warn_logs_through_the_logger_and_says_how_many_were_held():
+    class Logger:
+        lines: list[str] = []
+
+        def warning(self, text):
+            self.lines.append(text)
+
+    logger = Logger()
+    throttle = RepeatThrottle(period=60.0)
+    assert throttle.warn(logger, "inf", "refused inf")
+    assert not throttle.warn(logger, "inf", "refused inf")
+    assert throttle.warn(logger, "nan", "refused nan")
+    assert logger.lines == ["refused inf", "refused nan"]
+    throttle._keys["inf"][0] -= 61.0                    # its period is over
+    assert throttle.warn(logger, "inf", "refused inf")
+    assert logger.lines[-1] == "refused inf (1 more like it in the last 60 s, not logged)"

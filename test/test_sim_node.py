@@ -883,3 +883,34 @@ def test_a_killed_recorder_is_not_waited_on_beyond_pace_timeout(
         code, output = sim.stop()
     assert code == 0, output
     assert "[WARN]" in output and "running freely" in output
+
+
+def test_a_wrong_type_publisher_on_drive_frequency_is_reported_and_changes_nothing(harness):
+    """A std_msgs/String publisher on drive_frequency reaches nothing on this rmw and fires no
+    event: sim_node finds it in the graph, names it in sim_status, and keeps simulating."""
+    import rclpy
+    from std_msgs.msg import String
+
+    namespace = f"/wrong_{uuid.uuid4().hex[:8]}"
+    h = harness(dict(BASE, drive_frequency=0.5), namespace=namespace)
+    # Fast DDS refuses a second type for one topic within a participant: a context of its own
+    other = rclpy.Context()
+    rclpy.init(context=other)
+    stranger = rclpy.create_node("wrong_type_probe", namespace=namespace, context=other)
+    try:
+        strings = stranger.create_publisher(String, "drive_frequency", 10)
+        wait_for(lambda: h.sim.wrong_types.offenders, 10.0, spin=h.spin,
+                 message="the String publisher on drive_frequency found")
+        strings.publish(String(data="2.0"))
+        (offender,) = h.sim.wrong_types.offenders
+        assert offender.node == f"{namespace}/wrong_type_probe"
+        assert offender.type == "std_msgs/msg/String"
+        values = {kv.key: kv.value for kv in h.sim.status().values}
+        assert "wrong_type_probe publishes std_msgs/msg/String" in values["wrong_type_publishers"]
+        h.advance(50)
+        assert h.sim.stepper.requested_frequency == 0.5
+        h.command(2.0)                                  # a Float64 command still works
+        assert h.sim.stepper.requested_frequency == 2.0
+    finally:
+        stranger.destroy_node()
+        other.try_shutdown()

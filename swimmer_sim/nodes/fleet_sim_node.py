@@ -43,6 +43,7 @@ from .sim_node import (
     sim_status,
 )
 from .swimmer_params import NodeParameters
+from .topic_types import WrongTypeWatch
 
 __all__ = ["FLEET_PARAMETERS", "START_PARAMETERS", "FleetSimNode", "SwimmerOutputs",
            "load_fleet_parameter", "main"]
@@ -204,6 +205,7 @@ class FleetSimNode:
         self.frequency_topic = values["frequency_topic"]
         self._command_sub = node.create_subscription(Float64, self.frequency_topic,
                                                      self._on_command, command_qos)
+        self.wrong_types = WrongTypeWatch(node, self.frequency_topic, Float64)
         self._reset_srv = node.create_service(Trigger, "reset", self._on_reset)
         self._pause_srv = node.create_service(SetBool, "pause", self._on_pause)
         self.parameters.watch(check=self._check_parameters, apply=self._apply_parameters)
@@ -454,12 +456,9 @@ class FleetSimNode:
         logger = self.node.get_logger()
         if reason is not None:
             self.commands_refused += 1
-            repeats = self.refusal_warnings.check(repr(value), time.monotonic())
-            if repeats is not None:
-                more = (f" ({repeats} more of this value refused in the last "
-                        f"{REPEAT_PERIOD:g} s)" if repeats else "")
-                logger.warning(f"refused drive frequency {value!r} Hz from {source}: {reason}; "
-                               f"keeping {self.stepper.requested_frequency:g} Hz{more}")
+            self.refusal_warnings.warn(
+                logger, repr(value), f"refused drive frequency {value!r} Hz from {source}: "
+                f"{reason}; keeping {self.stepper.requested_frequency:g} Hz")
             return False
         value = float(value)
         if value == self.stepper.requested_frequency:

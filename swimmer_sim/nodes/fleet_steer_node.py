@@ -24,11 +24,12 @@ from ..control.maps import build_fleet_maps
 from ..control.planner import FleetPlanner
 from .command_publisher import CommandPublisher
 from .fleet_sim_node import FLEET_PARAMETERS, load_fleet_parameter
+from .log_throttle import RepeatThrottle
 from .running import run_node
 from .steering import (
+    REFUSAL_PERIOD,
     RUNTIME_PARAMETERS,
     PlannerBridge,
-    ThrottledWarning,
     planner_settings,
     steering_parameters,
 )
@@ -67,7 +68,7 @@ class FleetSteerNode:
         Feeds the planner, publishes its commands and status, watches liveness.
     wrong_types : WrongTypeWatch
         Publishers of another type on the goal, odom and cycle topics.
-    refusals : ThrottledWarning
+    refusals : RepeatThrottle
         The refused (infinite) goals.
     goal_messages, goal_repeats : int
         Messages on the goal topics, and those equal to the goal in force (no-ops).
@@ -148,7 +149,7 @@ class FleetSteerNode:
                                     float(values["status_rate"]),
                                     float(values["stale_timeout"]),
                                     [f"{name}/odom" for name in self.names], self.wrong_types)
-        self.refusals = ThrottledWarning(logger)
+        self.refusals = RepeatThrottle(REFUSAL_PERIOD)
         self.goal_messages = 0        # received on the goal topics
         self.goal_repeats = 0         # of them equal to the goal in force: no-ops
         bridge = self.bridge
@@ -182,7 +183,8 @@ class FleetSteerNode:
         value = float(msg.data)
         current = self.goal_parameters.values[key]
         if math.isinf(value):
-            self.refusals.warn(f"refused goal {value!r} m from {self.names[i]}/goal: not "
+            self.refusals.warn(self.node.get_logger(), "not finite",
+                               f"refused goal {value!r} m from {self.names[i]}/goal: not "
                                f"finite; keeping {current:g} m")
             return
         if value == current or (math.isnan(value) and math.isnan(current)):

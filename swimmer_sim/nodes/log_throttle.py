@@ -8,6 +8,7 @@ and suppressed, so tests and status read numbers, not log text.
 
 from __future__ import annotations
 
+import time
 from collections.abc import Hashable
 
 __all__ = ["RepeatThrottle"]
@@ -47,3 +48,15 @@ class RepeatThrottle:
             del self._keys[next(iter(self._keys))]
         self.logged += 1
         return repeats
+
+    def warn(self, logger, key: Hashable, text: str) -> bool:
+        """Log ``text`` through ``logger.warning`` unless ``key`` was logged less than
+        ``period`` s ago (steady clock); True if logged. A line after held-back ones says how
+        many."""
+        repeats = self.check(key, time.monotonic())
+        if repeats is None:
+            return False
+        if repeats:
+            text += f" ({repeats} more like it in the last {self.period:g} s, not logged)"
+        logger.warning(text)
+        return True

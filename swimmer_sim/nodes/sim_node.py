@@ -31,6 +31,7 @@ from .raw_cdr import item_setter as _set_item
 from .recorder_pacing import PACE_PARAMETERS, STATE_DEPTH, RecorderPacing
 from .running import run_node
 from .swimmer_params import NodeParameters
+from .topic_types import WrongTypeWatch
 
 __all__ = ["SimNode", "NODE_PARAMETERS", "STATUS_TOPIC", "refusal_reason", "sim_status",
            "main"]
@@ -105,6 +106,7 @@ def sim_status(sim):
         "commands_refused": sim.commands_refused,
         "commands_repeated": sim.commands_repeated,
         "warnings_suppressed": sim.refusal_warnings.suppressed,
+        "wrong_type_publishers": sim.wrong_types.describe(),
         "pacing": state,
     }
     if pacing is not None:
@@ -193,6 +195,7 @@ class SimNode:
         self._update_clock_publisher()
         self._command_sub = node.create_subscription(Float64, "drive_frequency",
                                                      self._on_command, command_qos)
+        self.wrong_types = WrongTypeWatch(node, "drive_frequency", Float64)
         self._reset_srv = node.create_service(Trigger, "reset", self._on_reset)
         self._pause_srv = node.create_service(SetBool, "pause", self._on_pause)
 
@@ -454,12 +457,9 @@ class SimNode:
         logger = self.node.get_logger()
         if reason is not None:
             self.commands_refused += 1
-            repeats = self.refusal_warnings.check(repr(value), time.monotonic())
-            if repeats is not None:
-                more = (f" ({repeats} more of this value refused in the last "
-                        f"{REPEAT_PERIOD:g} s)" if repeats else "")
-                logger.warning(f"refused drive frequency {value!r} Hz from {source}: {reason}; "
-                               f"keeping {self.stepper.requested_frequency:g} Hz{more}")
+            self.refusal_warnings.warn(
+                logger, repr(value), f"refused drive frequency {value!r} Hz from {source}: "
+                f"{reason}; keeping {self.stepper.requested_frequency:g} Hz")
             return False
         value = float(value)
         if value == self.stepper.requested_frequency:

@@ -24,12 +24,13 @@ from ..config import SWIMMER_PARAMETERS, ParameterError, ParamSpec, swimmer_conf
 from ..control.maps import build_fleet_maps
 from ..control.planner import FleetPlanner
 from .command_publisher import CommandPublisher
+from .log_throttle import RepeatThrottle
 from .running import run_node
 from .steering import (
+    REFUSAL_PERIOD,
     RUNTIME_PARAMETERS,
     STEERING_PARAMETERS,
     PlannerBridge,
-    ThrottledWarning,
     planner_settings,
 )
 from .swimmer_params import NodeParameters
@@ -70,7 +71,7 @@ class SteerNode:
         Feeds the planner, publishes its commands and status, watches liveness.
     wrong_types : WrongTypeWatch
         Publishers of another type on the goal, odom and cycle topics.
-    refusals : ThrottledWarning
+    refusals : RepeatThrottle
         The refused (infinite) goals.
     goal_messages, goal_repeats : int
         Messages on the goal topic, and those equal to the goal in force (no-ops).
@@ -142,7 +143,7 @@ class SteerNode:
                                     float(values["status_rate"]),
                                     float(values["stale_timeout"]), ["odom"],
                                     self.wrong_types)
-        self.refusals = ThrottledWarning(logger)
+        self.refusals = RepeatThrottle(REFUSAL_PERIOD)
         self.goal_messages = 0        # received on the goal topic
         self.goal_repeats = 0         # of them equal to the goal in force: no-ops
         self._odom_sub = node.create_subscription(
@@ -166,7 +167,8 @@ class SteerNode:
         self.goal_messages += 1
         value = float(msg.data)
         if math.isinf(value):
-            self.refusals.warn(f"refused goal {value!r} m from the goal topic: not finite; "
+            self.refusals.warn(self.node.get_logger(), "not finite",
+                               f"refused goal {value!r} m from the goal topic: not finite; "
                                f"keeping {self._values['goal']:g} m")
             return
         current = self._values["goal"]

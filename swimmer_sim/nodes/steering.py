@@ -11,8 +11,9 @@ that matches late), a diagnostic_msgs/DiagnosticStatus on every change of mode o
 every cycle summary and at ``status_rate`` (wall clock), and the planner's log lines. It also
 feeds the planner the state messages and watches their arrival: a simulation silent for
 ``stale_timeout`` is ``stale`` (0 Hz, no decisions), one whose time goes backwards has
-restarted (the planner forgets the swimmers' state and replans). :class:`ThrottledWarning`
-keeps a flood of bad messages from flooding the log.
+restarted (the planner forgets the swimmers' state and replans). Refused goals are warned at
+most once per :data:`REFUSAL_PERIOD` s (:class:`~swimmer_sim.nodes.log_throttle.RepeatThrottle`),
+so a flood of bad messages does not flood the log.
 """
 
 from __future__ import annotations
@@ -23,7 +24,10 @@ from ..config import ParamSpec
 from ..control.settings import PlannerSettings
 
 __all__ = ["STEERING_PARAMETERS", "RUNTIME_PARAMETERS", "planner_settings", "min_below_max",
-           "PlannerBridge", "ThrottledWarning", "stamp_seconds"]
+           "PlannerBridge", "REFUSAL_PERIOD", "stamp_seconds"]
+
+#: s of wall time between two warnings of refused goals (a flood logs one line per period).
+REFUSAL_PERIOD = 5.0
 
 
 def min_below_max(value, values):
@@ -82,39 +86,6 @@ def planner_settings(values) -> PlannerSettings:
 def stamp_seconds(stamp) -> float:
     """A builtin_interfaces/Time in s."""
     return stamp.sec + stamp.nanosec * 1e-9
-
-
-class ThrottledWarning:
-    """One warning that repeats (a flood of bad messages): logged at most once per
-    ``period_s`` (s, steady clock), with the count of those held back since the last one.
-
-    Parameters
-    ----------
-    logger : rclpy logger
-    period_s : float
-    """
-
-    def __init__(self, logger, period_s: float = 5.0):
-        self.logger = logger
-        self.period_s = float(period_s)
-        self.count = 0                    # warnings asked for
-        self.logged = 0                   # and logged
-        self._held = 0
-        self._last: float | None = None
-
-    def warn(self, text: str) -> None:
-        self.count += 1
-        now = time.monotonic()
-        if self._last is not None and now - self._last < self.period_s:
-            self._held += 1
-            return
-        if self._held:
-            text += (f" ({self._held} more like it in the last {now - self._last:.1f} s, "
-                     "not logged)")
-        self.logger.warning(text)
-        self.logged += 1
-        self._held = 0
-        self._last = now
 
 
 class PlannerBridge:

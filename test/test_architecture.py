@@ -19,6 +19,7 @@ ALLOWED = {
     "fleet": {"physics", "config"},
     "visuals": {"physics", "config", "fleet"},
     "lockstep": {"physics"},
+    "throttle": set(),
     "control": {"physics", "config", "fleet"},
     "sweeps": {"physics", "config"},
     "recording": set(),

@@ -8,8 +8,8 @@ from __future__ import annotations
 
 import pytest
 
-from swimmer_sim.nodes.log_throttle import RepeatThrottle
-from swimmer_sim.nodes.pacing import FREE, PACED, SYNC_TIMEOUT, SYNCING, RecorderPacer
+from swimmer_sim.recording.pacing import FREE, PACED, SYNC_TIMEOUT, SYNCING, RecorderPacer
+from swimmer_sim.throttle import RepeatThrottle
 
 TOPICS = ("/odom", "/joint_states", "/cycle", "/clock")
 

@@ -29,8 +29,8 @@ import numpy as np
 from ..config import ParameterError, ParamSpec
 from ..fleet import FleetFileError, load_fleet
 from ..lockstep import FleetStepper
+from ..throttle import RepeatThrottle
 from .fleet_markers import MARKER_PARAMETERS, FleetMarkers
-from .log_throttle import RepeatThrottle
 from .raw_cdr import RawTemplate, field_setter, item_setter
 from .recorder_pacing import PACE_PARAMETERS, STATE_DEPTH, RecorderPacing
 from .running import run_node

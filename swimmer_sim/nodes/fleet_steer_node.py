@@ -22,9 +22,9 @@ import time
 from ..config import ParameterError, ParamSpec
 from ..control.maps import build_fleet_maps
 from ..control.planner import FleetPlanner
+from ..throttle import RepeatThrottle
 from .command_publisher import CommandPublisher
 from .fleet_sim_node import FLEET_PARAMETERS, load_fleet_parameter
-from .log_throttle import RepeatThrottle
 from .running import run_node
 from .steering import (
     REFUSAL_PERIOD,

@@ -1,6 +1,6 @@
 """ROS glue of pacing a simulation node on a recorder's ``recorder_progress``.
 
-The credit logic is :class:`~swimmer_sim.nodes.pacing.RecorderPacer` (ROS-free); this module
+The credit logic is :class:`~swimmer_sim.recording.pacing.RecorderPacer` (ROS-free); this module
 declares nothing itself but gives the parameter specs (:data:`PACE_PARAMETERS`), subscribes to
 the progress topic, checks both ends of the matches while syncing, runs a watchdog timer so
 that a dead recorder is noticed while the node's own timer is stopped, and logs the changes of
@@ -13,7 +13,7 @@ import time
 from collections.abc import Callable, Mapping
 
 from ..config import ParamSpec
-from .pacing import FREE, PACED, SYNCING, RecorderPacer
+from ..recording.pacing import FREE, PACED, SYNCING, RecorderPacer
 
 __all__ = ["PACE_PARAMETERS", "RecorderPacing"]
 

@@ -24,7 +24,7 @@ from ..config import (
     swimmer_config,
 )
 from ..physics.stepper import SwimmerStepper
-from .log_throttle import RepeatThrottle
+from ..throttle import RepeatThrottle
 from .raw_cdr import RawTemplate as _RawTemplate
 from .raw_cdr import field_setter as _set
 from .raw_cdr import item_setter as _set_item

@@ -23,8 +23,8 @@ import time
 from ..config import SWIMMER_PARAMETERS, ParameterError, ParamSpec, swimmer_config
 from ..control.maps import build_fleet_maps
 from ..control.planner import FleetPlanner
+from ..throttle import RepeatThrottle
 from .command_publisher import CommandPublisher
-from .log_throttle import RepeatThrottle
 from .running import run_node
 from .steering import (
     REFUSAL_PERIOD,

@@ -12,7 +12,7 @@ every cycle summary and at ``status_rate`` (wall clock), and the planner's log l
 feeds the planner the state messages and watches their arrival: a simulation silent for
 ``stale_timeout`` is ``stale`` (0 Hz, no decisions), one whose time goes backwards has
 restarted (the planner forgets the swimmers' state and replans). Refused goals are warned at
-most once per :data:`REFUSAL_PERIOD` s (:class:`~swimmer_sim.nodes.log_throttle.RepeatThrottle`),
+most once per :data:`REFUSAL_PERIOD` s (:class:`~swimmer_sim.throttle.RepeatThrottle`),
 so a flood of bad messages does not flood the log.
 """
 

@@ -41,7 +41,7 @@ MIN_FLOOD_RATE = 5_000.0       # Hz reached per topic, at least (one Python publ
 PUBLISH_RATE = 200.0           # sim_node's samples per simulation second, at real time
 RATE_TOLERANCE = 0.10
 RSS_GROWTH = 0.10
-BEFORE_SECONDS = 3.0           # s of odom counted before the flood
+BEFORE_SECONDS = 3.0           # s of odom measured before the flood
 
 
 def rss_bytes(pid: int) -> int:
@@ -73,8 +73,9 @@ def test_command_flood(rclpy_context, start_node, ros_env, tmp_path, recorder_st
     executor.add_node(node)
     spin = lambda t: executor.spin_once(timeout_sec=t)  # noqa: E731
     arrivals = []
-    node.create_subscription(Odometry, "odom", lambda m: arrivals.append(time.monotonic()),
-                             1000)
+    node.create_subscription(
+        Odometry, "odom", lambda m: arrivals.append(
+            (time.monotonic(), m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec)), 1000)
     flood = None
     try:
         status.wait_matched({f"{namespace}/odom": 1, f"{namespace}/steer_status": 1},
@@ -114,7 +115,14 @@ def test_command_flood(rclpy_context, start_node, ros_env, tmp_path, recorder_st
     start, end = report["start"], report["end"]
 
     def rate(t0, t1):
-        return sum(t0 <= t < t1 for t in arrivals) / (t1 - t0)
+        """Samples per wall second that sim_node published in [t0, t1): the simulation time
+        its samples advanced (their stamps, on the grid k / publish_rate) over the wall time
+        between the first and the last received in the window. Counting arrivals instead
+        depends on when this process gets to run its callbacks, which a loaded machine moves
+        across the window's edges (seen: 181 Hz counted for 200 Hz published)."""
+        inside = [(t, stamp) for t, stamp in arrivals if t0 <= t < t1]
+        (wall0, sim0), (wall1, sim1) = inside[0], inside[-1]
+        return PUBLISH_RATE * (sim1 - sim0) / (wall1 - wall0)
 
     before = rate(start - BEFORE_SECONDS, start)
     during = rate(start + 1.0, end - 0.5)

@@ -261,3 +261,27 @@ def test_reynolds_number_definition_for_linear_drag():
 def test_bad_tolerance_is_refused():
     with pytest.raises(ValueError):
         periodic_orbit(Inchworm(Linear(), m1=1.0), ReciprocalGait(1.0), rtol=0.0)
+
+
+def test_each_kernel_compiles_once_whatever_the_arrays_layout():
+    """Scalars, read-only broadcast views, Fortran-ordered and strided parameter arrays all
+    reach the compiled kernels as the same array types: one compilation per kernel, not one
+    per layout (each extra one costs ~15 s on a cold numba cache, in every node process)."""
+    from swimmer_sim.physics import _collocation, _kernels, motility
+    from swimmer_sim.physics.integrator import cycle_segment, integrate_segment
+
+    drag = preset("synovial")
+    periods = np.asfortranarray(np.geomspace(0.5, 2.0, 4).reshape(2, 2))
+    cases = [
+        (Inchworm(drag, m1=2.0**-4), ReciprocalGait(1.0)),
+        (Inchworm(drag, m1=np.broadcast_to(2.0**-4, (3,))), ReciprocalGait(1.0)),
+        (Inchworm(drag, m1=2.0**-4), ReciprocalGait(periods)),
+        (Inchworm(drag, m1=np.geomspace(2.0**-6, 1.0, 6)[::2]), ReciprocalGait(1.0)),
+    ]
+    for model, gait in cases:
+        periodic_orbit(model, gait)
+        zero_re_net_displacement(model, gait)
+        integrate_segment(model, cycle_segment(gait), 0.0, 0.0)
+    assert len(_collocation.solve_orbits.signatures) == 1
+    assert len(motility._zero_re_many.signatures) == 1
+    assert len({sig[1] for sig in _kernels.integrate.signatures}) == 1   # the dp row's type

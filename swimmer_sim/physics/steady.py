@@ -133,7 +133,6 @@ def periodic_orbit(model: Inchworm, gait: ReciprocalGait, *, rtol=DEFAULT_RTOL,
     shape, dp, flat = flatten_batch(model, gait, guess)
     m1, mass_ratio, mu1, drag_ratio, period, amp, ratio, guess = flat
     kind = model.drag.kind
-    dp = np.ascontiguousarray(dp)
     setup = np.empty((m1.size, len(_collocation.SETUP_COLUMNS)))
     setup[:, 0], setup[:, 1] = mu1, drag_ratio * mu1
     setup[:, 2], setup[:, 3] = m1, mass_ratio * m1

@@ -52,6 +52,10 @@ MAX_PIECES = 2048
 #: Piece kinds: an ordinary piece, one that ends at a zero of a body velocity (t* at its
 #: end), one that starts at one.
 PLAIN, TO_KINK, FROM_KINK = 0, 1, 2
+#: The order of accuracy a piece at a body-velocity zero shows when split (measured: about 6
+#: where the crossing is near a stroke end, where u' is small, not STAGES): the number of
+#: parts of a failing one is sized by it, which saves a pass there.
+KINK_ORDER = 6.0
 
 STATUS_OK, STATUS_NO_NEWTON, STATUS_MESH, STATUS_NONFINITE, STATUS_SKIPPED = 0, 1, 2, 3, 4
 STATUS_NO_SHOOTING = 5
@@ -757,7 +761,8 @@ def solve_orbit(kind, dp, mu1, mu2, m1, m2, period, amplitude, ratio, tau, stiff
                 new_kinds[m - 1], new_qs[m - 1], new_bodies[m - 1] = FROM_KINK, q_kink, body
                 continue
             # split in two (a piece at a crossing keeps its kind on its crossing's side)
-            parts = int(math.ceil(1.3 * excess ** (1.0 / s)))
+            order = s if kinds[k] == PLAIN else KINK_ORDER
+            parts = int(math.ceil(1.3 * excess ** (1.0 / order)))
             parts = max(2, min(parts, 4))
             for j in range(1, parts + 1):
                 m += 1

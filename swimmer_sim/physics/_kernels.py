@@ -54,7 +54,14 @@ def eta_slope(kind, dp, v):
             if beta < 1.0:
                 return 0.0, math.inf
             return 0.0, 1.0 if beta == 1.0 else 0.0
-        powered = speed**beta
+        # sqrt and a product cost a sixth of pow, and these two exponents (the benchmark's
+        # shear-thinning and quadratic laws) spend most of an orbit in the drag
+        if beta == 0.5:
+            powered = math.sqrt(speed)
+        elif beta == 2.0:
+            powered = speed * speed
+        else:
+            powered = speed**beta
         return math.copysign(powered, v), beta * powered / speed
     eta0, eta_inf, lam, a, n = dp[0], dp[1], dp[2], dp[3], dp[4]
     u_pow = (lam * abs(v)) ** a

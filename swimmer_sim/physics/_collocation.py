@@ -467,7 +467,16 @@ def _transfer(tb, kinds, qs, n, v, new_tb, new_kinds, new_qs, m, new_v, c, point
     """The orbit's piece polynomials on mesh (tb, n) evaluated at the points of (new_tb, m)."""
     s = c.size
     hint = 0
+    same = 0
     for k in range(m):
+        # a piece both meshes share keeps its values: most do from one pass to the next, and
+        # interpolation (eleven divisions a point) costs as much as a Newton iteration
+        while same < n - 1 and tb[same] < new_tb[k]:
+            same += 1
+        if (tb[same] == new_tb[k] and tb[same + 1] == new_tb[k + 1]
+                and kinds[same] == new_kinds[k] and qs[same] == new_qs[k]):
+            new_v[k, :] = v[same, :]
+            continue
         h = new_tb[k + 1] - new_tb[k]
         for i in range(s):
             x = _phi(new_kinds[k], new_qs[k], c[i])[0]

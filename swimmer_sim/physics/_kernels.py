@@ -54,8 +54,8 @@ def eta_slope(kind, dp, v):
             if beta < 1.0:
                 return 0.0, math.inf
             return 0.0, 1.0 if beta == 1.0 else 0.0
-        # sqrt and a product cost a sixth of pow, and these two exponents (the benchmark's
-        # shear-thinning and quadratic laws) spend most of an orbit in the drag
+        # sqrt and a product cost a sixth of pow, which was most of an orbit's cost for these
+        # two exponents (the benchmark's shear-thinning and quadratic laws)
         if beta == 0.5:
             powered = math.sqrt(speed)
         elif beta == 2.0:

@@ -52,6 +52,10 @@ MAX_PIECES = 2048
 #: Piece kinds: an ordinary piece, one that ends at a zero of a body velocity (t* at its
 #: end), one that starts at one.
 PLAIN, TO_KINK, FROM_KINK = 0, 1, 2
+#: The order of accuracy a piece at a body-velocity zero shows when split (measured: about 6
+#: where the crossing is near a stroke end, where u' is small, not STAGES): the number of
+#: parts of a failing one is sized by it, which saves a pass there.
+KINK_ORDER = 6.0
 
 STATUS_OK, STATUS_NO_NEWTON, STATUS_MESH, STATUS_NONFINITE, STATUS_SKIPPED = 0, 1, 2, 3, 4
 STATUS_NO_SHOOTING = 5
@@ -463,7 +467,16 @@ def _transfer(tb, kinds, qs, n, v, new_tb, new_kinds, new_qs, m, new_v, c, point
     """The orbit's piece polynomials on mesh (tb, n) evaluated at the points of (new_tb, m)."""
     s = c.size
     hint = 0
+    same = 0
     for k in range(m):
+        # a piece both meshes share keeps its values: most do from one pass to the next, and
+        # interpolation (eleven divisions a point) costs as much as a Newton iteration
+        while same < n - 1 and tb[same] < new_tb[k]:
+            same += 1
+        if (tb[same] == new_tb[k] and tb[same + 1] == new_tb[k + 1]
+                and kinds[same] == new_kinds[k] and qs[same] == new_qs[k]):
+            new_v[k, :] = v[same, :]
+            continue
         h = new_tb[k + 1] - new_tb[k]
         for i in range(s):
             x = _phi(new_kinds[k], new_qs[k], c[i])[0]
@@ -757,7 +770,8 @@ def solve_orbit(kind, dp, mu1, mu2, m1, m2, period, amplitude, ratio, tau, stiff
                 new_kinds[m - 1], new_qs[m - 1], new_bodies[m - 1] = FROM_KINK, q_kink, body
                 continue
             # split in two (a piece at a crossing keeps its kind on its crossing's side)
-            parts = int(math.ceil(1.3 * excess ** (1.0 / s)))
+            order = s if kinds[k] == PLAIN else KINK_ORDER
+            parts = int(math.ceil(1.3 * excess ** (1.0 / order)))
             parts = max(2, min(parts, 4))
             for j in range(1, parts + 1):
                 m += 1

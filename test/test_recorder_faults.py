@@ -66,8 +66,12 @@ def test_recorder_counts_lost_messages(tmp_path, ros_env, ros_node, recorder_sta
     last flush survive ``bag-repair``.
 
     Reliable: the writer's keep-last history drops unacknowledged samples and tells the reader
-    (a GAP). Best effort: the reader notices a loss only at the next sample that arrives, so
-    after the burst single trailing messages are published until the count balances.
+    (a GAP). Best effort: the reader counts a loss only as a gap between two samples it
+    received, so nothing before its first sample or after its last is counted. Single messages
+    are therefore published until the recorder has one before the burst (right after matching,
+    the first samples can be dropped unseen: 6 of 15 bursts in a stand-alone check), and single
+    trailing messages after it until the count balances; the balance counts from the first
+    message received, which the bag confirms.
     """
     from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
     from std_msgs.msg import Int64
@@ -80,16 +84,26 @@ def test_recorder_counts_lost_messages(tmp_path, ros_env, ros_node, recorder_sta
                                   else ReliabilityPolicy.BEST_EFFORT))
     publisher = ros_node.create_publisher(Int64, FLOOD, qos)
     published = 0
+    unseen = 0       # best effort: published before the recorder's first message, uncountable
 
     def balanced():
-        return status.count(FLOOD, "messages") + status.count(FLOOD, "lost") == published
+        return (status.count(FLOOD, "messages") + status.count(FLOOD, "lost")
+                == published - unseen)
 
     try:
         wait_matched([publisher], proc, status)
         assert status.values[f"{FLOOD}.reliability"] == reliability
-        for value in range(burst):
-            publisher.publish(Int64(data=value))
-        published = burst
+        if reliability == "best_effort":
+            for _ in range(30):
+                publisher.publish(Int64(data=published))
+                published += 1
+                if settle(status, lambda: status.count(FLOOD, "messages") > 0, 1.0, proc):
+                    break
+            assert status.count(FLOOD, "messages") == 1, status.describe([FLOOD])
+            unseen = published - 1
+        for _ in range(burst):
+            publisher.publish(Int64(data=published))
+            published += 1
         if reliability == "reliable":
             status.wait(balanced, 30.0, [proc], "recorded + lost = published")
         else:
@@ -98,11 +112,12 @@ def test_recorder_counts_lost_messages(tmp_path, ros_env, ros_node, recorder_sta
                     break
                 publisher.publish(Int64(data=published))
                 published += 1
-            assert balanced(), f"{status.describe([FLOOD])}, lost " \
-                f"{status.count(FLOOD, 'lost')}, published {published}"
+            assert balanced(), (f"{status.describe([FLOOD])}, lost "
+                                f"{status.count(FLOOD, 'lost')}, published {published} "
+                                f"({unseen} before the first received)")
         recorded, lost = status.count(FLOOD, "messages"), status.count(FLOOD, "lost")
-        print(f"measured: {reliability}: published {published}, recorded {recorded}, "
-              f"lost {lost}")
+        print(f"measured: {reliability}: published {published} ({unseen} before the first "
+              f"received), recorded {recorded}, lost {lost}")
         assert lost > 0, "the burst lost nothing: it no longer tests loss"
         assert "lost" in log_text(proc) and f"of {FLOOD}" in log_text(proc)
         if stop == signal.SIGKILL:
@@ -121,6 +136,8 @@ def test_recorder_counts_lost_messages(tmp_path, ros_env, ros_node, recorder_sta
         assert code == 0, log_text(proc)
     values = recorded_values(proc.bag)
     assert values == sorted(set(values)) and set(values) <= set(range(published))
+    if reliability == "best_effort":    # the count starts at the first message received
+        assert values[0] == unseen
     with open_bag(proc.bag) as bag:
         assert bag.complete
         assert lost_counts(bag.metadata.custom_data) == {FLOOD: lost}
@@ -128,8 +145,8 @@ def test_recorder_counts_lost_messages(tmp_path, ros_env, ros_node, recorder_sta
         assert len(values) == recorded and len(values) + lost == published
     else:
         # the kill may cut the last chunk: never more than was recorded, and the bag still
-        # accounts for everything up to its last message (recorded or counted lost)
-        assert len(values) <= recorded and len(values) + lost >= values[-1] + 1
+        # accounts for everything from its first message to its last (recorded or counted lost)
+        assert len(values) <= recorded and len(values) + lost >= values[-1] + 1 - unseen
     info = yaml.safe_load((proc.bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
     assert info["custom_data"][lost_key(FLOOD)] == str(lost)
     assert validate_bag(proc.bag) == {FLOOD: len(values)}

@@ -4,6 +4,8 @@ VENV   ?= .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.swimmer_sim-installed
 ARGS   ?=
+# pytest-xdist workers for `make test`: one per core of the 2-core reference machine.
+TEST_WORKERS ?= 2
 NPM    ?= npm
 # The tests' MCAP checker (Node.js): its pinned npm packages, installed next to it.
 MCAP_CHECK       := test/mcap_check
@@ -29,7 +31,7 @@ run: $(STAMP)
 
 test: $(STAMP) mcap-check
 	$(PY) -m ruff check swimmer_sim test bench setup.py
-	$(PY) -m pytest $(ARGS)
+	$(PY) -m pytest -n $(TEST_WORKERS) --dist loadfile $(ARGS)
 
 # Without node and npm there is nothing to install: the bag-validation tests then skip, or fail
 # under CI=true, saying how to install them.

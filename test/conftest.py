@@ -16,6 +16,7 @@ readers under Node.js, installed by ``make test``) on a bag a test wrote.
 
 from __future__ import annotations
 
+import fcntl
 import json
 import os
 import re
@@ -23,6 +24,7 @@ import shutil
 import signal
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -289,6 +291,38 @@ def warm_kernels():
     stepper.advance_to(3.5)
     stepper.request_frequency(2.0)
     stepper.advance_to(4.0)
+
+
+# ------------------------------------------------------------------- parallel runs (xdist)
+#: The environment variable that hands the run's lock directory to the xdist workers.
+LOCKS_ENV = "SWIMMER_SIM_TEST_LOCKS"
+
+
+def pytest_configure(config):
+    if not hasattr(config, "workerinput"):     # the run's own process, before any worker
+        os.environ[LOCKS_ENV] = tempfile.mkdtemp(prefix="swimmer_sim-tests-")
+
+
+def pytest_unconfigure(config):
+    if not hasattr(config, "workerinput"):     # every worker has ended
+        shutil.rmtree(os.environ.pop(LOCKS_ENV), ignore_errors=True)
+
+
+@pytest.hookimpl(wrapper=True)
+def pytest_runtest_protocol(item, nextitem):
+    """A test marked ``realtime`` runs alone when the tests run in parallel (``make test``:
+    pytest-xdist): it holds the run's lock exclusively and every other test holds it shared,
+    from setup to teardown, so that its wall-clock rates and latencies measure the code, not a
+    neighbour. The gate lets a waiting realtime test go before tests not yet started."""
+    solo = item.get_closest_marker("realtime") is not None
+    mode = fcntl.LOCK_EX if solo else fcntl.LOCK_SH
+    locks = Path(os.environ[LOCKS_ENV])
+    with open(locks / "gate", "a") as gate, open(locks / "lock", "a") as lock:
+        fcntl.flock(gate, mode)
+        fcntl.flock(lock, mode)
+        if not solo:
+            fcntl.flock(gate, fcntl.LOCK_UN)
+        return (yield)         # closing the files releases the locks
 
 
 def pytest_report_header(config):

@@ -69,6 +69,7 @@ def _kill(proc):
     return proc.stop()
 
 
+@pytest.mark.realtime
 def test_steer_node_survives_a_killed_and_restarted_sim_node(rclpy_context, start_node):
     namespace = f"/fault_{uuid.uuid4().hex[:8]}"
     ns = ["-r", f"__ns:={namespace}"]
@@ -140,6 +141,7 @@ def test_steer_node_survives_a_killed_and_restarted_sim_node(rclpy_context, star
     assert "commanding 0 Hz and waiting for the simulation" in output
 
 
+@pytest.mark.realtime
 def test_fleet_steer_node_survives_a_killed_and_restarted_fleet_sim_node(rclpy_context,
                                                                         start_node):
     import rclpy

@@ -52,6 +52,7 @@ def rss_bytes(pid: int) -> int:
     raise AssertionError(f"no VmRSS in /proc/{pid}/status")
 
 
+@pytest.mark.realtime
 def test_command_flood(rclpy_context, start_node, ros_env, tmp_path, recorder_status):
     import rclpy
     from nav_msgs.msg import Odometry

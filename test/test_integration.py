@@ -534,6 +534,7 @@ def test_steering_goal_sequence_both_directions(swimmer, ros_env, validate_bag):
 BAD = [math.nan, -1.0, -math.inf, math.inf, 1e9, 150.0, -0.0001]
 
 
+@pytest.mark.realtime
 @prints_bag_summary_on_failure
 def test_bad_commands_recorded_and_change_nothing(swimmer, validate_bag):
     """Scenario 4: NaN, negative, infinite and huge commands and a 1 kHz burst of them are in

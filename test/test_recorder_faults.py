@@ -152,6 +152,7 @@ def test_recorder_counts_lost_messages(tmp_path, ros_env, ros_node, recorder_sta
     assert validate_bag(proc.bag) == {FLOOD: len(values)}
 
 
+@pytest.mark.realtime
 def test_recorder_sigkill_loses_at_most_the_last_flush_period(tmp_path, ros_env, ros_node,
                                                                recorder_status, validate_bag):
     """A steady 500 Hz sequence, the recorder SIGKILLed while it runs: the repaired bag holds

@@ -531,6 +531,7 @@ def test_console_script_runs_commands_and_refuses_bad_ones(rclpy_context, start_
     assert output.count("drive frequency 0.5 Hz from drive_frequency topic") == 1, output
 
 
+@pytest.mark.realtime
 def test_clock_advances_at_real_time_factor(rclpy_context, start_node):
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
@@ -853,6 +854,7 @@ def test_paced_fleet_recording_holds_every_message(rclpy_context, start_node, re
         assert _stamps(bag, topic) == grid, topic
 
 
+@pytest.mark.realtime
 def test_a_killed_recorder_is_not_waited_on_beyond_pace_timeout(
         rclpy_context, start_node, recorder_status, tmp_path):
     """SIGKILL of the recorder mid-run (it stays matched in DDS): sim_node goes free running

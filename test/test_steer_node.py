@@ -183,13 +183,17 @@ def _wait_ready(probe, procs):
                    message="sim_node and steer_node")
 
 
+@pytest.mark.realtime
 def test_steers_to_goals_ahead_and_behind(rclpy_context, start_node):
     """Synovial, m1 = 2^-8 kg: +0.5 m (forward band) then -0.5 m (backward band).
 
-    The forward leg runs ~15 cycles of ~4 s at real-time factor 20; the backward leg, two
-    cycles of 0.2-0.3 s, at 2 (the factor changes only the pacing, not the physics). Each time
+    The forward leg runs ~15 cycles of ~4 s at real-time factor 20; the backward leg, one or two
+    cycles of 0.36 s, at 1 (the factor changes only the pacing, not the physics). Each time
     to goal is from the start of the leg's first cycle until the swimmer stays within the
-    tolerance, and must be within 30 % of :func:`map_time_to_cover`.
+    tolerance, and must be within 30 % of :func:`map_time_to_cover`. steer_node's commands
+    must reach sim_node within a cycle of wall time / rtf (0.2 s, 0.36 s): realtime, because
+    on a loaded machine a late command costs the backward leg a cycle (seen at rtf 2 with the
+    other pytest worker and another process busy: 1.08 s for 0.40 s predicted).
     """
     from swimmer_sim.physics import Inchworm, make_drag
     from swimmer_sim.physics.atlas import direction_map
@@ -209,7 +213,7 @@ def test_steers_to_goals_ahead_and_behind(rclpy_context, start_node):
             first["best_backward_frequency"])
         results = []
         x0 = probe.odom[-1][1]
-        for goal, rtf in ((0.5, 20.0), (-0.5, 2.0)):
+        for goal, rtf in ((0.5, 20.0), (-0.5, 1.0)):
             _set_rtf(probe, rtf)
             start_cycles = len(probe.cycles)
             start_commands = len(probe.commands)

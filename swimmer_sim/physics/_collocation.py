@@ -834,18 +834,20 @@ def reynolds_number(kind, dp, mu1, mu2, m1, m2, period, amplitude):
 
 
 @njit(cache=True)
-def solve_orbits(kind, dp, setup, has_guess, rtol, shoot_reynolds, n_initial, max_newton,
-                 max_passes, work, mesh, ints, diag, out):
+def solve_orbits(kind, dp, setup, has_guess, rtol, shoot_reynolds, shoot_reynolds_mild,
+                 n_initial, max_newton, max_passes, work, mesh, ints, diag, out):
     """:func:`solve_orbit` for a batch: ``dp`` (n x 5) the drag parameters, ``setup`` (n x 10,
     :data:`SETUP_COLUMNS`) the rest, scratch arrays from :func:`workspace`, into ``out``
     (n x 6, :data:`OUT_COLUMNS`). The Reynolds number decides the start (below 1 the zero-Re
-    motion and a mesh graded at the stroke starts, with tau = Re T); power laws with beta < 1
-    below ``shoot_reynolds`` get status :data:`STATUS_SKIPPED` (left to shooting)."""
+    motion and a mesh graded at the stroke starts, with tau = Re T); power laws with
+    beta < 0.5 below ``shoot_reynolds``, and with 0.5 <= beta < 1 below
+    ``shoot_reynolds_mild``, get status :data:`STATUS_SKIPPED` (left to shooting)."""
     for i in range(setup.shape[0]):
         row = setup[i]
         re = reynolds_number(kind, dp[i], row[0], row[1], row[2], row[3], row[4], row[5])
         out[i, 5] = re
-        if kind == POWER and dp[i, 0] < 1.0 and re < shoot_reynolds:
+        if kind == POWER and dp[i, 0] < 1.0 and re < (
+                shoot_reynolds if dp[i, 0] < 0.5 else shoot_reynolds_mild):
             out[i, 3] = STATUS_SKIPPED
             continue
         q_kink = 0.0 if kind == CARREAU and re < CROSSING_REYNOLDS else row[8]

@@ -233,16 +233,22 @@ def _residual(vref, v, force, mag, weight, n_pieces, a, total, res):
     level (8 ulps of the terms that make it up): at or below 1 nothing more can be gained."""
     s = v.shape[1]
     worst = 0.0
+    wforce = np.empty(s)
+    wmag = np.empty(s)
     for k in range(n_pieces):
         start = v[k - 1, s - 1] if k > 0 else v[n_pieces - 1, s - 1]
+        # (the weighted drag once per point, not per row: this runs at every evaluation; a
+        # zero-weight point, where the drag slope may be infinite, adds nothing)
+        for j in range(s):
+            w = weight[k, j] / total
+            wforce[j] = w * force[k, j] if w != 0.0 else 0.0
+            wmag[j] = abs(w) * mag[k, j] if w != 0.0 else 0.0
         for i in range(s):
             acc = 0.0
             size = abs(v[k, i]) + abs(start) + abs(vref)
             for j in range(s):
-                term = a[i, j] * weight[k, j] / total
-                if term != 0.0:
-                    acc += term * force[k, j]
-                    size += abs(term) * mag[k, j]
+                acc += a[i, j] * wforce[j]
+                size += abs(a[i, j]) * wmag[j]
             e = v[k, i] - start - acc
             res[k, i] = e
             scaled = abs(e) / (8.0 * _EPS * size + 1e-300)
@@ -298,6 +304,16 @@ def _newton_step(slope, res, weight, n_pieces, a, total, step, work_x, work_z):
             step[k, i] = work_x[k, i] + work_z[k, i] * d
         d = step[k, s - 1]
     return beta
+
+
+@njit(cache=True)
+def _settled(step, previous_step, tol, speed):
+    """Whether a full Newton step of size ``step`` (m/s, largest over the values) leaves the
+    iterate within ``tol``: it is within it itself, or Newton converges quadratically (the
+    step fell 1000-fold, and is below 1e-6 of the stroke ``speed``) and the next step, ~ this
+    one squared over the last, is within a hundredth of it."""
+    return step <= tol or (step < 1e-3 * previous_step and step <= 1e-6 * speed
+                           and step * (step / previous_step) ** 2 <= 1e-2 * tol)
 
 
 @njit(cache=True)
@@ -568,7 +584,25 @@ def solve_orbit(kind, dp, mu1, mu2, m1, m2, period, amplitude, ratio, tau, stiff
             lam = 1.0
             accepted = False
             new_worst = worst
-            for _ls in range(30):
+            # The step Newton's convergence test (below) will call the last: take it without
+            # evaluating the drag there (a quarter to a third of a pass's evaluations). What
+            # the error estimate and the crossings need of the drag follows from the linear
+            # model, off by O(step^2), where the test bounds the step by the tolerance.
+            vmax = 0.0
+            for k in range(n):
+                for i in range(s):
+                    vmax = max(vmax, abs(v[k, i] + step[k, i]))
+            if _settled(biggest, previous_step, step_tol + 8.0 * _EPS * vmax,
+                        amplitude / period):
+                for k in range(n):
+                    for i in range(s):
+                        trial[k, i] = v[k, i] + step[k, i]
+                        tslope[k, i] = slope[k, i]
+                        tmag[k, i] = mag[k, i]
+                        linear = force[k, i] + slope[k, i] * step[k, i]
+                        tforce[k, i] = linear if math.isfinite(linear) else force[k, i]
+                accepted = True
+            for _ls in range(0 if accepted else 30):
                 for k in range(n):
                     for i in range(s):
                         trial[k, i] = v[k, i] + lam * step[k, i]
@@ -611,13 +645,10 @@ def solve_orbit(kind, dp, mu1, mu2, m1, m2, period, amplitude, ratio, tau, stiff
             for k in range(n):
                 for i in range(s):
                     vmax = max(vmax, abs(v[k, i]))
-            # Newton converges quadratically: when the next step, ~ this one squared over the
-            # last, is within the tolerance, so is this iterate.
             settled = (lam * biggest <= step_tol + 8.0 * _EPS * vmax
-                       or (lam == 1.0 and biggest < 1e-3 * previous_step
-                           and biggest <= 1e-6 * amplitude / period
-                           and biggest * (biggest / previous_step) ** 2
-                           <= 1e-2 * (step_tol + 8.0 * _EPS * vmax)))
+                       or (lam == 1.0 and _settled(biggest, previous_step,
+                                                   step_tol + 8.0 * _EPS * vmax,
+                                                   amplitude / period)))
             previous_step = lam * biggest
             if q_kink > 0.0 and lam * biggest <= 1e-4 * amplitude / period:
                 # Move the crossings with the orbit while Newton converges, rather than a

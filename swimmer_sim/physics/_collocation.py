@@ -166,18 +166,27 @@ def _solve_small(a, x, y, n):
                 best = abs(a[r, col])
                 piv = r
         if piv != col:
-            for cc in range(n):
-                a[col, cc], a[piv, cc] = a[piv, cc], a[col, cc]
-            x[col], x[piv] = x[piv], x[col]
-            y[col], y[piv] = y[piv], y[col]
+            # (the columns left of col are eliminated: never read again)
+            for cc in range(col, n):
+                held = a[col, cc]
+                a[col, cc] = a[piv, cc]
+                a[piv, cc] = held
+            held = x[col]
+            x[col] = x[piv]
+            x[piv] = held
+            held = y[col]
+            y[col] = y[piv]
+            y[piv] = held
         d = a[col, col]
+        xc = x[col]
+        yc = y[col]
         for r in range(col + 1, n):
             f = a[r, col] / d
             if f != 0.0:
                 for cc in range(col + 1, n):
                     a[r, cc] -= f * a[col, cc]
-                x[r] -= f * x[col]
-                y[r] -= f * y[col]
+                x[r] -= f * xc
+                y[r] -= f * yc
     for r in range(n - 1, -1, -1):
         sx = x[r]
         sy = y[r]
@@ -282,9 +291,11 @@ def _newton_step(slope, res, weight, n_pieces, a, total, step, work_x, work_z):
             else:
                 sigma[j] = 1.0 / (1.0 + w * abs(d))
                 ds[j] = d * sigma[j]
+        for j in range(s):
+            ds[j] *= -weight[k, j]
         for i in range(s):
             for j in range(s):
-                m[i, j] = -a[i, j] * weight[k, j] * ds[j]
+                m[i, j] = a[i, j] * ds[j]
             m[i, i] += sigma[i]
             x[i] = -res[k, i]
             z[i] = 1.0

@@ -540,8 +540,12 @@ def solve_orbit(kind, dp, mu1, mu2, m1, m2, period, amplitude, ratio, tau, stiff
     cap = MAX_PIECES
     tb, new_tb = mesh[0], mesh[1]
     qs, new_qs = mesh[2], mesh[3]
+    # each piece's quadrature check over its allowance, where it passed it on the last pass
+    # and is on this mesh unchanged (else inf)
+    checked, new_checked = mesh[4], mesh[5]
     kinds, new_kinds = ints[0], ints[1]
     bodies, new_bodies = ints[2], ints[3]
+    checked[:] = math.inf
     qs[:] = 1.0
     kinds[:] = PLAIN
     bodies[:] = 0
@@ -680,6 +684,8 @@ def solve_orbit(kind, dp, mu1, mu2, m1, m2, period, amplitude, ratio, tau, stiff
                         if shift != 0.0:
                             new_tb[k + 1] = tb[k + 1] + shift
                             moved = True
+                            checked[k] = math.inf
+                            checked[k + 1] = math.inf
                 if moved:
                     _transfer(tb, kinds, qs, n, v, new_tb, kinds, qs, n, new_v, c, points,
                               bary)
@@ -731,6 +737,7 @@ def solve_orbit(kind, dp, mu1, mu2, m1, m2, period, amplitude, ratio, tau, stiff
                     new_tb[m] = t1 + shift
                     new_kinds[m - 1], new_qs[m - 1], new_bodies[m - 1] = (kinds[k], qs[k],
                                                                           bodies[k])
+                    new_checked[m - 1] = math.inf
                     diag[k, 1] = math.inf
                     keep_next = True
                     continue
@@ -740,6 +747,7 @@ def solve_orbit(kind, dp, mu1, mu2, m1, m2, period, amplitude, ratio, tau, stiff
                 m += 1
                 new_tb[m] = t1
                 new_kinds[m - 1], new_qs[m - 1], new_bodies[m - 1] = kinds[k], qs[k], bodies[k]
+                new_checked[m - 1] = math.inf
                 continue
             vals[0] = start
             biggest = abs(start)
@@ -756,7 +764,14 @@ def solve_orbit(kind, dp, mu1, mu2, m1, m2, period, amplitude, ratio, tau, stiff
             top = max(0.0, top - 16.0 * s * _EPS * biggest)
             allowed = vtol * max(1.0, period / (64.0 * h))
             excess = top / allowed
-            if excess <= 1.0:
+            qexcess = math.inf
+            if excess <= 1.0 and checked[k] <= 0.5:
+                # Passed with a factor 2 to spare on the last pass, and unchanged since: its
+                # values moved by no more than that mesh's error, and the quadrature error of
+                # that smooth change is far below the margin. (Most pieces of a later pass.)
+                qexcess = checked[k]
+                excess = max(excess, qexcess)
+            elif excess <= 1.0:
                 # The drag along the piece's polynomial, by Gauss quadrature against the Radau
                 # sum: what collocation misses of the velocity change over the piece. A stiff
                 # piece damps it (by about 1 + h |F_v| / M). (Not needed where the piece is
@@ -790,12 +805,14 @@ def solve_orbit(kind, dp, mu1, mu2, m1, m2, period, amplitude, ratio, tau, stiff
                 # (M / |F_v|) forgets it sooner
                 memory = (min(period / closure, total / stiffness) if stiffness > 0.0
                           else period / closure)
-                excess = max(excess, qerr / (vtol * h / memory))
+                qexcess = qerr / (vtol * h / memory)
+                excess = max(excess, qexcess)
             diag[k, 1] = excess
             if excess <= 1.0 or h <= 64.0 * min_width:
                 m += 1
                 new_tb[m] = t1
                 new_kinds[m - 1], new_qs[m - 1], new_bodies[m - 1] = kinds[k], qs[k], bodies[k]
+                new_checked[m - 1] = qexcess
                 continue
             changed = True
             crossing = -1.0
@@ -807,9 +824,11 @@ def solve_orbit(kind, dp, mu1, mu2, m1, m2, period, amplitude, ratio, tau, stiff
                 m += 1
                 new_tb[m] = crossing
                 new_kinds[m - 1], new_qs[m - 1], new_bodies[m - 1] = TO_KINK, q_kink, body
+                new_checked[m - 1] = math.inf
                 m += 1
                 new_tb[m] = t1
                 new_kinds[m - 1], new_qs[m - 1], new_bodies[m - 1] = FROM_KINK, q_kink, body
+                new_checked[m - 1] = math.inf
                 continue
             # split in two (a piece at a crossing keeps its kind on its crossing's side)
             order = s if kinds[k] == PLAIN else KINK_ORDER
@@ -817,6 +836,7 @@ def solve_orbit(kind, dp, mu1, mu2, m1, m2, period, amplitude, ratio, tau, stiff
             parts = max(2, min(parts, 4))
             for j in range(1, parts + 1):
                 m += 1
+                new_checked[m - 1] = math.inf
                 if kinds[k] == PLAIN:
                     new_tb[m] = t0 + h * j / parts
                     new_kinds[m - 1], new_qs[m - 1], new_bodies[m - 1] = PLAIN, 1.0, 0
@@ -841,6 +861,7 @@ def solve_orbit(kind, dp, mu1, mu2, m1, m2, period, amplitude, ratio, tau, stiff
         tb[:n + 1] = new_tb[:n + 1]
         kinds[:n] = new_kinds[:n]
         qs[:n] = new_qs[:n]
+        checked[:n] = new_checked[:n]
         bodies[:n] = new_bodies[:n]
         v[:n] = new_v[:n]
         _layout(tb, kinds, qs, n, c, period, amplitude, ratio, weight, rd)
@@ -851,7 +872,7 @@ def solve_orbit(kind, dp, mu1, mu2, m1, m2, period, amplitude, ratio, tau, stiff
 def workspace(s: int = STAGES):
     """Scratch arrays of :func:`solve_orbit` (about 2 MB; reuse them: fresh pages cost more
     than a small orbit)."""
-    return (np.empty((15, MAX_PIECES, s)), np.empty((4, MAX_PIECES + 1)),
+    return (np.empty((15, MAX_PIECES, s)), np.empty((6, MAX_PIECES + 1)),
             np.empty((4, MAX_PIECES), dtype=np.int64), np.empty((MAX_PIECES + 1, 2)))
 
 

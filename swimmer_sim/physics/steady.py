@@ -35,8 +35,8 @@ DEFAULT_RTOL = 1e-9
 #: does not converge in 50 iterations).
 SHOOTING_REYNOLDS = 0.5
 #: The same for 0.5 <= beta < 1, whose kink is milder: collocation converges in 10 to 20
-#: iterations down to Re 0.14, 10 times faster than shooting, and keeps the accuracy claim
-#: there (measured on 40 random designs, beta 0.5 .. 0.9, Re 0.14 .. 0.5, against shooting at
+#: iterations down to Re 0.13, 10 times faster than shooting, and keeps the accuracy claim
+#: there (measured on 70 random designs, beta 0.5 .. 0.9, Re 0.13 .. 0.5, against shooting at
 #: rtol 1e-13: 0.47 of it at worst); at Re 0.09 (beta 0.5) it does not converge.
 SHOOTING_REYNOLDS_MILD = 0.15
 #: Tolerance of that shooting (its own, SDIRK local-error scale): the loosest that keeps the

@@ -166,18 +166,27 @@ def _solve_small(a, x, y, n):
                 best = abs(a[r, col])
                 piv = r
         if piv != col:
-            for cc in range(n):
-                a[col, cc], a[piv, cc] = a[piv, cc], a[col, cc]
-            x[col], x[piv] = x[piv], x[col]
-            y[col], y[piv] = y[piv], y[col]
+            # (the columns left of col are eliminated: never read again)
+            for cc in range(col, n):
+                held = a[col, cc]
+                a[col, cc] = a[piv, cc]
+                a[piv, cc] = held
+            held = x[col]
+            x[col] = x[piv]
+            x[piv] = held
+            held = y[col]
+            y[col] = y[piv]
+            y[piv] = held
         d = a[col, col]
+        xc = x[col]
+        yc = y[col]
         for r in range(col + 1, n):
             f = a[r, col] / d
             if f != 0.0:
                 for cc in range(col + 1, n):
                     a[r, cc] -= f * a[col, cc]
-                x[r] -= f * x[col]
-                y[r] -= f * y[col]
+                x[r] -= f * xc
+                y[r] -= f * yc
     for r in range(n - 1, -1, -1):
         sx = x[r]
         sy = y[r]
@@ -233,16 +242,22 @@ def _residual(vref, v, force, mag, weight, n_pieces, a, total, res):
     level (8 ulps of the terms that make it up): at or below 1 nothing more can be gained."""
     s = v.shape[1]
     worst = 0.0
+    wforce = np.empty(s)
+    wmag = np.empty(s)
     for k in range(n_pieces):
         start = v[k - 1, s - 1] if k > 0 else v[n_pieces - 1, s - 1]
+        # (the weighted drag once per point, not per row: this runs at every evaluation; a
+        # zero-weight point, where the drag slope may be infinite, adds nothing)
+        for j in range(s):
+            w = weight[k, j] / total
+            wforce[j] = w * force[k, j] if w != 0.0 else 0.0
+            wmag[j] = abs(w) * mag[k, j] if w != 0.0 else 0.0
         for i in range(s):
             acc = 0.0
             size = abs(v[k, i]) + abs(start) + abs(vref)
             for j in range(s):
-                term = a[i, j] * weight[k, j] / total
-                if term != 0.0:
-                    acc += term * force[k, j]
-                    size += abs(term) * mag[k, j]
+                acc += a[i, j] * wforce[j]
+                size += abs(a[i, j]) * wmag[j]
             e = v[k, i] - start - acc
             res[k, i] = e
             scaled = abs(e) / (8.0 * _EPS * size + 1e-300)
@@ -276,9 +291,11 @@ def _newton_step(slope, res, weight, n_pieces, a, total, step, work_x, work_z):
             else:
                 sigma[j] = 1.0 / (1.0 + w * abs(d))
                 ds[j] = d * sigma[j]
+        for j in range(s):
+            ds[j] *= -weight[k, j]
         for i in range(s):
             for j in range(s):
-                m[i, j] = -a[i, j] * weight[k, j] * ds[j]
+                m[i, j] = a[i, j] * ds[j]
             m[i, i] += sigma[i]
             x[i] = -res[k, i]
             z[i] = 1.0
@@ -298,6 +315,16 @@ def _newton_step(slope, res, weight, n_pieces, a, total, step, work_x, work_z):
             step[k, i] = work_x[k, i] + work_z[k, i] * d
         d = step[k, s - 1]
     return beta
+
+
+@njit(cache=True)
+def _settled(step, previous_step, tol, speed):
+    """Whether a full Newton step of size ``step`` (m/s, largest over the values) leaves the
+    iterate within ``tol``: it is within it itself, or Newton converges quadratically (the
+    step fell 1000-fold, and is below 1e-6 of the stroke ``speed``) and the next step, ~ this
+    one squared over the last, is within a hundredth of it."""
+    return step <= tol or (step < 1e-3 * previous_step and step <= 1e-6 * speed
+                           and step * (step / previous_step) ** 2 <= 1e-2 * tol)
 
 
 @njit(cache=True)
@@ -513,8 +540,12 @@ def solve_orbit(kind, dp, mu1, mu2, m1, m2, period, amplitude, ratio, tau, stiff
     cap = MAX_PIECES
     tb, new_tb = mesh[0], mesh[1]
     qs, new_qs = mesh[2], mesh[3]
+    # each piece's quadrature check over its allowance, where it passed it on the last pass
+    # and is on this mesh unchanged (else inf)
+    checked, new_checked = mesh[4], mesh[5]
     kinds, new_kinds = ints[0], ints[1]
     bodies, new_bodies = ints[2], ints[3]
+    checked[:] = math.inf
     qs[:] = 1.0
     kinds[:] = PLAIN
     bodies[:] = 0
@@ -568,7 +599,25 @@ def solve_orbit(kind, dp, mu1, mu2, m1, m2, period, amplitude, ratio, tau, stiff
             lam = 1.0
             accepted = False
             new_worst = worst
-            for _ls in range(30):
+            # The step Newton's convergence test (below) will call the last: take it without
+            # evaluating the drag there (a quarter to a third of a pass's evaluations). What
+            # the error estimate and the crossings need of the drag follows from the linear
+            # model, off by O(step^2), where the test bounds the step by the tolerance.
+            vmax = 0.0
+            for k in range(n):
+                for i in range(s):
+                    vmax = max(vmax, abs(v[k, i] + step[k, i]))
+            if _settled(biggest, previous_step, step_tol + 8.0 * _EPS * vmax,
+                        amplitude / period):
+                for k in range(n):
+                    for i in range(s):
+                        trial[k, i] = v[k, i] + step[k, i]
+                        tslope[k, i] = slope[k, i]
+                        tmag[k, i] = mag[k, i]
+                        linear = force[k, i] + slope[k, i] * step[k, i]
+                        tforce[k, i] = linear if math.isfinite(linear) else force[k, i]
+                accepted = True
+            for _ls in range(0 if accepted else 30):
                 for k in range(n):
                     for i in range(s):
                         trial[k, i] = v[k, i] + lam * step[k, i]
@@ -611,13 +660,10 @@ def solve_orbit(kind, dp, mu1, mu2, m1, m2, period, amplitude, ratio, tau, stiff
             for k in range(n):
                 for i in range(s):
                     vmax = max(vmax, abs(v[k, i]))
-            # Newton converges quadratically: when the next step, ~ this one squared over the
-            # last, is within the tolerance, so is this iterate.
             settled = (lam * biggest <= step_tol + 8.0 * _EPS * vmax
-                       or (lam == 1.0 and biggest < 1e-3 * previous_step
-                           and biggest <= 1e-6 * amplitude / period
-                           and biggest * (biggest / previous_step) ** 2
-                           <= 1e-2 * (step_tol + 8.0 * _EPS * vmax)))
+                       or (lam == 1.0 and _settled(biggest, previous_step,
+                                                   step_tol + 8.0 * _EPS * vmax,
+                                                   amplitude / period)))
             previous_step = lam * biggest
             if q_kink > 0.0 and lam * biggest <= 1e-4 * amplitude / period:
                 # Move the crossings with the orbit while Newton converges, rather than a
@@ -638,6 +684,8 @@ def solve_orbit(kind, dp, mu1, mu2, m1, m2, period, amplitude, ratio, tau, stiff
                         if shift != 0.0:
                             new_tb[k + 1] = tb[k + 1] + shift
                             moved = True
+                            checked[k] = math.inf
+                            checked[k + 1] = math.inf
                 if moved:
                     _transfer(tb, kinds, qs, n, v, new_tb, kinds, qs, n, new_v, c, points,
                               bary)
@@ -689,6 +737,7 @@ def solve_orbit(kind, dp, mu1, mu2, m1, m2, period, amplitude, ratio, tau, stiff
                     new_tb[m] = t1 + shift
                     new_kinds[m - 1], new_qs[m - 1], new_bodies[m - 1] = (kinds[k], qs[k],
                                                                           bodies[k])
+                    new_checked[m - 1] = math.inf
                     diag[k, 1] = math.inf
                     keep_next = True
                     continue
@@ -698,6 +747,7 @@ def solve_orbit(kind, dp, mu1, mu2, m1, m2, period, amplitude, ratio, tau, stiff
                 m += 1
                 new_tb[m] = t1
                 new_kinds[m - 1], new_qs[m - 1], new_bodies[m - 1] = kinds[k], qs[k], bodies[k]
+                new_checked[m - 1] = math.inf
                 continue
             vals[0] = start
             biggest = abs(start)
@@ -714,7 +764,14 @@ def solve_orbit(kind, dp, mu1, mu2, m1, m2, period, amplitude, ratio, tau, stiff
             top = max(0.0, top - 16.0 * s * _EPS * biggest)
             allowed = vtol * max(1.0, period / (64.0 * h))
             excess = top / allowed
-            if excess <= 1.0:
+            qexcess = math.inf
+            if excess <= 1.0 and checked[k] <= 0.5:
+                # Passed with a factor 2 to spare on the last pass, and unchanged since: its
+                # values moved by no more than that mesh's error, and the quadrature error of
+                # that smooth change is far below the margin. (Most pieces of a later pass.)
+                qexcess = checked[k]
+                excess = max(excess, qexcess)
+            elif excess <= 1.0:
                 # The drag along the piece's polynomial, by Gauss quadrature against the Radau
                 # sum: what collocation misses of the velocity change over the piece. A stiff
                 # piece damps it (by about 1 + h |F_v| / M). (Not needed where the piece is
@@ -748,12 +805,14 @@ def solve_orbit(kind, dp, mu1, mu2, m1, m2, period, amplitude, ratio, tau, stiff
                 # (M / |F_v|) forgets it sooner
                 memory = (min(period / closure, total / stiffness) if stiffness > 0.0
                           else period / closure)
-                excess = max(excess, qerr / (vtol * h / memory))
+                qexcess = qerr / (vtol * h / memory)
+                excess = max(excess, qexcess)
             diag[k, 1] = excess
             if excess <= 1.0 or h <= 64.0 * min_width:
                 m += 1
                 new_tb[m] = t1
                 new_kinds[m - 1], new_qs[m - 1], new_bodies[m - 1] = kinds[k], qs[k], bodies[k]
+                new_checked[m - 1] = qexcess
                 continue
             changed = True
             crossing = -1.0
@@ -765,9 +824,11 @@ def solve_orbit(kind, dp, mu1, mu2, m1, m2, period, amplitude, ratio, tau, stiff
                 m += 1
                 new_tb[m] = crossing
                 new_kinds[m - 1], new_qs[m - 1], new_bodies[m - 1] = TO_KINK, q_kink, body
+                new_checked[m - 1] = math.inf
                 m += 1
                 new_tb[m] = t1
                 new_kinds[m - 1], new_qs[m - 1], new_bodies[m - 1] = FROM_KINK, q_kink, body
+                new_checked[m - 1] = math.inf
                 continue
             # split in two (a piece at a crossing keeps its kind on its crossing's side)
             order = s if kinds[k] == PLAIN else KINK_ORDER
@@ -775,6 +836,7 @@ def solve_orbit(kind, dp, mu1, mu2, m1, m2, period, amplitude, ratio, tau, stiff
             parts = max(2, min(parts, 4))
             for j in range(1, parts + 1):
                 m += 1
+                new_checked[m - 1] = math.inf
                 if kinds[k] == PLAIN:
                     new_tb[m] = t0 + h * j / parts
                     new_kinds[m - 1], new_qs[m - 1], new_bodies[m - 1] = PLAIN, 1.0, 0
@@ -799,6 +861,7 @@ def solve_orbit(kind, dp, mu1, mu2, m1, m2, period, amplitude, ratio, tau, stiff
         tb[:n + 1] = new_tb[:n + 1]
         kinds[:n] = new_kinds[:n]
         qs[:n] = new_qs[:n]
+        checked[:n] = new_checked[:n]
         bodies[:n] = new_bodies[:n]
         v[:n] = new_v[:n]
         _layout(tb, kinds, qs, n, c, period, amplitude, ratio, weight, rd)
@@ -809,7 +872,7 @@ def solve_orbit(kind, dp, mu1, mu2, m1, m2, period, amplitude, ratio, tau, stiff
 def workspace(s: int = STAGES):
     """Scratch arrays of :func:`solve_orbit` (about 2 MB; reuse them: fresh pages cost more
     than a small orbit)."""
-    return (np.empty((15, MAX_PIECES, s)), np.empty((4, MAX_PIECES + 1)),
+    return (np.empty((15, MAX_PIECES, s)), np.empty((6, MAX_PIECES + 1)),
             np.empty((4, MAX_PIECES), dtype=np.int64), np.empty((MAX_PIECES + 1, 2)))
 
 
@@ -834,18 +897,20 @@ def reynolds_number(kind, dp, mu1, mu2, m1, m2, period, amplitude):
 
 
 @njit(cache=True)
-def solve_orbits(kind, dp, setup, has_guess, rtol, shoot_reynolds, n_initial, max_newton,
-                 max_passes, work, mesh, ints, diag, out):
+def solve_orbits(kind, dp, setup, has_guess, rtol, shoot_reynolds, shoot_reynolds_mild,
+                 n_initial, max_newton, max_passes, work, mesh, ints, diag, out):
     """:func:`solve_orbit` for a batch: ``dp`` (n x 5) the drag parameters, ``setup`` (n x 10,
     :data:`SETUP_COLUMNS`) the rest, scratch arrays from :func:`workspace`, into ``out``
     (n x 6, :data:`OUT_COLUMNS`). The Reynolds number decides the start (below 1 the zero-Re
-    motion and a mesh graded at the stroke starts, with tau = Re T); power laws with beta < 1
-    below ``shoot_reynolds`` get status :data:`STATUS_SKIPPED` (left to shooting)."""
+    motion and a mesh graded at the stroke starts, with tau = Re T); power laws with
+    beta < 0.5 below ``shoot_reynolds``, and with 0.5 <= beta < 1 below
+    ``shoot_reynolds_mild``, get status :data:`STATUS_SKIPPED` (left to shooting)."""
     for i in range(setup.shape[0]):
         row = setup[i]
         re = reynolds_number(kind, dp[i], row[0], row[1], row[2], row[3], row[4], row[5])
         out[i, 5] = re
-        if kind == POWER and dp[i, 0] < 1.0 and re < shoot_reynolds:
+        if kind == POWER and dp[i, 0] < 1.0 and re < (
+                shoot_reynolds if dp[i, 0] < 0.5 else shoot_reynolds_mild):
             out[i, 3] = STATUS_SKIPPED
             continue
         q_kink = 0.0 if kind == CARREAU and re < CROSSING_REYNOLDS else row[8]

@@ -872,7 +872,11 @@ def test_a_killed_recorder_is_not_waited_on_beyond_pace_timeout(
         wait_for_nodes([sim], lambda: status.values.get("pacing") == "free", 10.0, spin=spin,
                        message=lambda: f"free running ({status.values})")
         freed, _, values = status.received[-1]
-        assert timeout - 0.1 <= freed - killed <= timeout + 1.0, freed - killed
+        # (on failure: every sim_status since the kill, to tell a stalled sim_node, one that
+        # published nothing for seconds, from a late decision; seen once: free after 4.04 s)
+        after = [(round(t - killed, 3), v.get("pacing"), v.get("samples_published"))
+                 for t, _, v in status.received if t >= killed - 0.5]
+        assert timeout - 0.1 <= freed - killed <= timeout + 1.0, (freed - killed, after)
         assert "no recorder progress" in values["pace_reason"]
         assert values["pace_fallbacks"] == "1", json.dumps(values)
         at_fallback = int(values["samples_published"])

@@ -189,6 +189,24 @@ def test_result_does_not_depend_on_the_first_guess(fluid, beta, m1, period):
         assert float(other.v0) == pytest.approx(float(auto.v0), rel=1e-12, abs=1e-15 * scale)
 
 
+def test_kinked_low_reynolds_orbits_do_not_depend_on_the_first_guess():
+    """Power laws with beta < 1 at Re < 0.5 (the orbit on the infinite-slope kink; solved by
+    shooting on adaptive steps, which change with the cycle they are chosen on), over the
+    frozen rows of the accuracy grid and the random sample."""
+    rows = [row for section in ("accuracy", "mixed") for row in reference_rows(section)
+            if row["fluid"] == "power" and row["beta"] < 1.0 and row["reynolds"] < 0.5]
+    assert len({row["beta"] for row in rows}) == 3
+    for row in rows:
+        model, gait = batch_of([row])
+        auto = periodic_orbit(model, gait)
+        scale = row["amplitude"] / row["period"]
+        for guess in (-2.0 * scale, 0.7 * scale, auto.v0[0] * (1 + 1e-9)):
+            other = periodic_orbit(model, gait, v0_guess=guess)
+            assert other.net_displacement_per_cycle[0] == pytest.approx(
+                auto.net_displacement_per_cycle[0], rel=1e-12, abs=1e-15), row
+            assert other.v0[0] == pytest.approx(auto.v0[0], rel=1e-12, abs=1e-15 * scale), row
+
+
 def test_failed_points_are_nan_with_a_reason_and_the_others_kept(monkeypatch):
     """A point that neither collocation nor the shooting fallback resolves (forced here)."""
     from swimmer_sim.physics import _collocation

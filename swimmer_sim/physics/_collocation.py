@@ -925,14 +925,19 @@ def solve_orbits(kind, dp, setup, has_guess, rtol, shoot_reynolds, shoot_reynold
 
 
 @njit(cache=True)
-def shoot_orbits(kind, dp, mu1, mu2, m1, m2, period, amplitude, ratio, stiff, guess, rtol,
+def shoot_orbits(kind, dp, mu1, mu2, m1, m2, period, amplitude, ratio, stiff, rtol,
                  vfloor, sfloor, out):
     """Newton shooting on the SDIRK cycle map (:func:`._kernels.periodic`) for a batch, into
     ``out`` like :func:`solve_orbits`: it brackets every stage, which a power law with
-    beta < 1 needs at small Re, where the orbit sits on its infinite-slope kink."""
+    beta < 1 needs at small Re, where the orbit sits on its infinite-slope kink.
+
+    Every orbit starts from rest, whatever guess its caller has: the adaptive steps, and with
+    them the discrete orbit, change with the cycle they are chosen on (measured: the step
+    counts of cycles started 3e-13 apart differ by a few, and the net by 5e-11 relative at
+    beta 0.75, Re 0.095), so one start makes the result a function of the swimmer alone."""
     for i in range(period.size):
         v0, net, slope, its, ok = periodic(
             kind, dp[i], mu1[i], mu2[i], m1[i], m2[i], period[i], amplitude[i], ratio[i],
-            rtol, stiff[i], vfloor[i], sfloor[i], guess[i], 50)
+            rtol, stiff[i], vfloor[i], sfloor[i], 0.0, 50)
         out[i, 0], out[i, 1], out[i, 2] = v0, net, slope
         out[i, 3], out[i, 4] = STATUS_OK if ok else STATUS_NO_SHOOTING, its

@@ -115,9 +115,11 @@ def periodic_orbit(model: Inchworm, gait: ReciprocalGait, *, rtol=DEFAULT_RTOL,
         estimate is within that. At the default, 1e-9, the net displacement agrees with the
         tight reference of ``test/data/orbit_reference.json`` to ``1e-9 |net| + 1e-11 A`` and
         changes by less than that when rtol is tightened 100x (``test/test_steady.py``).
-    v0_guess : COM velocity (m/s) to start Newton's method from (a uniform motion); None
-        starts from the zero-Re motion where Re < 1, else from the uniform motion whose
-        cycle-mean drag vanishes. The result does not depend on it beyond rounding.
+    v0_guess : COM velocity (m/s) to start the collocation's Newton method from (a uniform
+        motion); None starts from the zero-Re motion where Re < 1, else from the uniform
+        motion whose cycle-mean drag vanishes. The result does not depend on it beyond 1e-12
+        relative. Shooting (see Notes) always starts from rest: its adaptive steps, and so its
+        orbit to within the integration error, would depend on where it started.
     on_failure : ``"raise"`` (a RuntimeError naming the first point that did not converge) or
         ``"nan"`` (NaN results there, with :attr:`PeriodicOrbit.status` saying so; one bad
         point of a sweep loses nothing else).
@@ -159,8 +161,7 @@ def periodic_orbit(model: Inchworm, gait: ReciprocalGait, *, rtol=DEFAULT_RTOL,
         part = np.empty((rest.size, 5))
         _collocation.shoot_orbits(
             kind, dp[rest], setup[rest, 0], setup[rest, 1], setup[rest, 2], setup[rest, 3],
-            period[rest], amp[rest], ratio[rest], out[rest, 5] < 1.0,
-            guess[rest] if v0_guess is not None else np.zeros(rest.size), SHOOTING_RTOL,
+            period[rest], amp[rest], ratio[rest], out[rest, 5] < 1.0, SHOOTING_RTOL,
             np.broadcast_to(vfloor, rest.shape).astype(float),
             np.broadcast_to(sfloor, rest.shape).astype(float), part)
         out[rest, :5] = part

@@ -39,9 +39,10 @@ SHOOTING_REYNOLDS = 0.5
 #: there (measured on 70 random designs, beta 0.5 .. 0.9, Re 0.13 .. 0.5, against shooting at
 #: rtol 1e-13: 0.47 of it at worst); at Re 0.09 (beta 0.5) it does not converge.
 SHOOTING_REYNOLDS_MILD = 0.15
-#: Tolerance of that shooting (its own, SDIRK local-error scale): the loosest that keeps the
-#: accuracy claim there (measured against the frozen reference: 0.05 of it; 1e-9 gives 0.6).
-SHOOTING_RTOL = 1e-10
+#: Tolerance of that shooting (its own, SDIRK local-error scale) per unit of ``rtol``: at the
+#: default rtol, 1e-10, the loosest that keeps the accuracy claim there (measured against the
+#: frozen reference: 0.05 of it; 1e-9 gives 0.6).
+SHOOTING_RTOL_PER_RTOL = 0.1
 
 
 def integrate_cycles(model: Inchworm, gait: ReciprocalGait, n_cycles: int, v0=0.0, *,
@@ -161,7 +162,8 @@ def periodic_orbit(model: Inchworm, gait: ReciprocalGait, *, rtol=DEFAULT_RTOL,
         part = np.empty((rest.size, 5))
         _collocation.shoot_orbits(
             kind, dp[rest], setup[rest, 0], setup[rest, 1], setup[rest, 2], setup[rest, 3],
-            period[rest], amp[rest], ratio[rest], out[rest, 5] < 1.0, SHOOTING_RTOL,
+            period[rest], amp[rest], ratio[rest], out[rest, 5] < 1.0,
+            SHOOTING_RTOL_PER_RTOL * rtol,
             np.broadcast_to(vfloor, rest.shape).astype(float),
             np.broadcast_to(sfloor, rest.shape).astype(float), part)
         out[rest, :5] = part

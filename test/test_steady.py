@@ -189,14 +189,29 @@ def test_result_does_not_depend_on_the_first_guess(fluid, beta, m1, period):
         assert float(other.v0) == pytest.approx(float(auto.v0), rel=1e-12, abs=1e-15 * scale)
 
 
-def test_kinked_low_reynolds_orbits_do_not_depend_on_the_first_guess():
-    """Power laws with beta < 1 at Re < 0.5 (the orbit on the infinite-slope kink; solved by
-    shooting on adaptive steps, which change with the cycle they are chosen on), over the
-    frozen rows of the accuracy grid and the random sample."""
+def kinked_low_reynolds_rows():
+    """Frozen power laws with beta < 1 at Re < 0.5 (the accuracy grid and the random sample):
+    the orbit on the infinite-slope kink, solved by shooting on adaptive steps."""
     rows = [row for section in ("accuracy", "mixed") for row in reference_rows(section)
             if row["fluid"] == "power" and row["beta"] < 1.0 and row["reynolds"] < 0.5]
     assert len({row["beta"] for row in rows}) == 3
-    for row in rows:
+    return rows
+
+
+def test_kinked_low_reynolds_orbits_meet_a_tightened_claim_at_a_tightened_tolerance():
+    """rtol 1e-11 brings them within a hundredth of the claim of the reference (its own
+    spread allowed for): the tolerance reaches the solver that finds them."""
+    for row in kinked_low_reynolds_rows():
+        model, gait = batch_of([row])
+        net = periodic_orbit(model, gait, rtol=1e-11).net_displacement_per_cycle[0]
+        ref = row["net_displacement_per_cycle"]
+        bound = 1e-2 * contract(ref, row["amplitude"]) + 2 * row["reference_spread"]
+        assert abs(net - ref) <= bound, (row, abs(net - ref) / bound)
+
+
+def test_kinked_low_reynolds_orbits_do_not_depend_on_the_first_guess():
+    """Adaptive steps change with the cycle they are chosen on; the orbit must not."""
+    for row in kinked_low_reynolds_rows():
         model, gait = batch_of([row])
         auto = periodic_orbit(model, gait)
         scale = row["amplitude"] / row["period"]

@@ -27,6 +27,10 @@ def flatten_batch(model: Inchworm, gait: ReciprocalGait | None, *extra):
     gait_arrays = ((gait.period, gait.amplitude, gait.contraction_ratio) if gait is not None
                    else (1.0, 1.0, 1.0))
     scalars = (model.m1, model.mass_ratio, model.mu1, model.drag_ratio, *gait_arrays, *extra)
+    if params.ndim == 1 and all(np.ndim(a) == 0 for a in scalars):
+        # one swimmer (a single call's common case: a tenth of the general path's cost)
+        return (), np.array(params, dtype=float).reshape(1, 5), [np.array([float(a)])
+                                                                   for a in scalars]
     shape = np.broadcast_shapes(params.shape[:-1], *[np.shape(a) for a in scalars])
     size = math.prod(shape)
     # Every array is a fresh, writable, C-contiguous float64 array: numba compiles a kernel

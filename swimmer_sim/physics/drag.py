@@ -126,6 +126,9 @@ class PowerLaw(DragLaw):
 
     def parameter_array(self) -> np.ndarray:
         beta = np.asarray(self.beta)
+        if beta.ndim == 0:
+            # (a single law, the common case: a fifth of the cost of stacking)
+            return np.array([float(beta), 0.0, 0.0, 0.0, 0.0])
         return np.stack([beta, *[np.zeros_like(beta)] * 4], axis=-1)
 
     def map_parameters(self, fn) -> PowerLaw:
@@ -182,8 +185,10 @@ class CarreauYasuda(DragLaw):
     kind = 2
 
     def parameter_array(self) -> np.ndarray:
-        return np.stack(np.broadcast_arrays(self.eta0, self.eta_inf, self.lam, self.a, self.n),
-                        axis=-1)
+        values = (self.eta0, self.eta_inf, self.lam, self.a, self.n)
+        if all(np.ndim(value) == 0 for value in values):
+            return np.array([float(value) for value in values])
+        return np.stack(np.broadcast_arrays(*values), axis=-1)
 
     def map_parameters(self, fn) -> CarreauYasuda:
         return replace(self, eta0=fn(self.eta0), eta_inf=fn(self.eta_inf), lam=fn(self.lam),

@@ -12,6 +12,7 @@ from a given start (transients).
 
 from __future__ import annotations
 
+import functools
 import threading
 from dataclasses import dataclass
 
@@ -176,10 +177,10 @@ def periodic_orbit(model: Inchworm, gait: ReciprocalGait, *, rtol=DEFAULT_RTOL,
                                f"period = {period[i]} s)")
         out[failed, :3] = np.nan
     v0, net, slope = (out[:, j].reshape(shape) for j in range(3))
-    period_b = np.broadcast_to(gait.period, shape).astype(float)
+    period_b = period.reshape(shape)
     return PeriodicOrbit(v0=v0, net_displacement_per_cycle=net, mean_speed=net / period_b,
                          period=period_b, reynolds=out[:, 5].reshape(shape),
-                         cycle_map_slope=np.clip(slope, 0.0, 1.0),
+                         cycle_map_slope=np.minimum(np.maximum(slope, 0.0), 1.0),
                          iterations=int(out[:, 4].max()), status=status.reshape(shape))
 
 
@@ -195,8 +196,13 @@ def _workspace():
 
 def _kink_treatment(kind: int, dp: np.ndarray) -> np.ndarray:
     """:func:`._collocation.kink_substitution` per point (n x 2), once per distinct law."""
-    if (dp == dp[0]).all():
-        return np.broadcast_to(_collocation.kink_substitution(kind, dp[0]), (dp.shape[0], 2))
+    if dp.shape[0] == 1 or (dp == dp[0]).all():
+        return np.broadcast_to(_kink_of_law(kind, tuple(dp[0].tolist())), (dp.shape[0], 2))
     laws, inverse = np.unique(dp, axis=0, return_inverse=True)
     table = np.array([_collocation.kink_substitution(kind, law) for law in laws]).reshape(-1, 2)
     return table[np.asarray(inverse).reshape(-1)]
+
+
+@functools.lru_cache(maxsize=256)
+def _kink_of_law(kind: int, law: tuple) -> tuple[float, float]:
+    return _collocation.kink_substitution(kind, law)

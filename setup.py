@@ -20,6 +20,7 @@ setup(
         ("share/" + PACKAGE_NAME, ["package.xml"]),
         ("share/" + PACKAGE_NAME + "/config", glob("config/*.yaml")),
         ("share/" + PACKAGE_NAME + "/config/fleets", glob("config/fleets/*.yaml")),
+        ("share/" + PACKAGE_NAME + "/config/fastdds", glob("config/fastdds/*.xml")),
     ],
     install_requires=["setuptools"],
     zip_safe=True,

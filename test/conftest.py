@@ -83,6 +83,10 @@ def rclpy_context():
 
 
 BIN = Path(sys.executable).parent        # the venv's console scripts
+#: The environment of a node a test SIGKILLs: it receives topic data over UDP, so that a kill
+#: inside a shared-memory receive cannot stall its publishers for seconds (docs/FAULTS.md).
+KILLABLE_ENV = {"FASTRTPS_DEFAULT_PROFILES_FILE": str(
+    Path(__file__).resolve().parents[1] / "config" / "fastdds" / "udp_user_data.xml")}
 START_TIMEOUT = 60.0     # s; a fresh checkout compiles the numba kernels on first import
 
 
@@ -114,14 +118,15 @@ class NodeProcess(subprocess.Popen):
 
 @pytest.fixture
 def start_node(ros_env):
-    """``start_node(name, *ros_args)``: start a node console script, a :class:`NodeProcess`.
+    """``start_node(name, *ros_args, env=None)``: start a node console script, a
+    :class:`NodeProcess`, with the test's ROS environment and ``env`` added to it.
 
     A node still running at the end of the test is stopped with SIGINT then.
     """
     started = []
 
-    def start(name, *args):
-        proc = NodeProcess(name, ros_env, *args)
+    def start(name, *args, env=None):
+        proc = NodeProcess(name, {**ros_env, **(env or {})}, *args)
         started.append(proc)
         return proc
 

@@ -25,7 +25,7 @@ import uuid
 from pathlib import Path
 
 import pytest
-from conftest import START_TIMEOUT, wait_for, wait_for_nodes
+from conftest import KILLABLE_ENV, START_TIMEOUT, wait_for, wait_for_nodes
 from test_steer_node import MAX_FREQUENCY, SYNOVIAL, Probe
 
 pytestmark = [pytest.mark.ros, pytest.mark.usefixtures("warm_kernels")]
@@ -76,7 +76,9 @@ def test_steer_node_survives_a_killed_and_restarted_sim_node(rclpy_context, star
     common = ["--params-file", str(SYNOVIAL), "-p", f"max_frequency:={MAX_FREQUENCY}"]
     sim_args = [*common, "-p", "drive_frequency:=0.0", "-p", "publish_clock:=false",
                 "-p", "publish_rate:=50.0", "-p", "real_time_factor:=20.0", *ns]
-    sim = start_node("sim_node", *sim_args)
+    # (receiving over UDP: killed inside a shared-memory receive, it would block steer_node's
+    # commands to it for seconds, docs/FAULTS.md)
+    sim = start_node("sim_node", *sim_args, env=KILLABLE_ENV)
     steer = start_node("steer_node", *common, "-p", f"stale_timeout:={STALE_TIMEOUT}", *ns)
     probe = Probe(rclpy_context, namespace)
     timed = Timed(probe.node)
@@ -152,7 +154,7 @@ def test_fleet_steer_node_survives_a_killed_and_restarted_fleet_sim_node(rclpy_c
              "-p", f"frequency_topic:={namespace}/field/drive_frequency",
              "-r", f"__ns:={namespace}"]
     sim_args = [*fleet, "-p", "real_time_factor:=20.0", "-p", "publish_rate:=50.0"]
-    sim = start_node("fleet_sim_node", *sim_args)
+    sim = start_node("fleet_sim_node", *sim_args, env=KILLABLE_ENV)
     steer = start_node("fleet_steer_node", *fleet, "-p", f"stale_timeout:={STALE_TIMEOUT}",
                        "-p", "map_samples:=12.0")
     node = rclpy.create_node("fleet_fault_probe", namespace=namespace, context=rclpy_context)

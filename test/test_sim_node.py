@@ -19,7 +19,7 @@ from pathlib import Path
 
 import pytest
 import yaml
-from conftest import START_TIMEOUT, wait_for, wait_for_nodes
+from conftest import KILLABLE_ENV, START_TIMEOUT, wait_for, wait_for_nodes
 
 pytestmark = [pytest.mark.ros, pytest.mark.usefixtures("warm_kernels")]
 
@@ -723,7 +723,8 @@ class SimStatus:
         return int(self.values.get(key) or 0)
 
 
-def _paced_run(rclpy_context, start_node, recorder_status, tmp_path, *sim_args):
+def _paced_run(rclpy_context, start_node, recorder_status, tmp_path, *sim_args,
+               recorder_env=None):
     import rclpy
     from nav_msgs.msg import Odometry
     from rclpy.executors import SingleThreadedExecutor
@@ -731,7 +732,8 @@ def _paced_run(rclpy_context, start_node, recorder_status, tmp_path, *sim_args):
     bag = tmp_path / "bag"
     recorder = start_node("recorder", "-p", f"output:={bag}", "-p", "flush_period:=0.2",
                           "-p", "discovery_period:=0.1",
-                          "-p", "topics:=['/odom', '/joint_states', '/cycle', '/clock']")
+                          "-p", "topics:=['/odom', '/joint_states', '/cycle', '/clock']",
+                          env=recorder_env)
     rec = recorder_status()
     rec.wait(lambda: rec.latest is not None, START_TIMEOUT, [recorder], "the recorder's status")
     sim = start_node("sim_node", "--params-file", str(ROOT / "config" / "synovial.yaml"),
@@ -858,10 +860,17 @@ def test_paced_fleet_recording_holds_every_message(rclpy_context, start_node, re
 def test_a_killed_recorder_is_not_waited_on_beyond_pace_timeout(
         rclpy_context, start_node, recorder_status, tmp_path):
     """SIGKILL of the recorder mid-run (it stays matched in DDS): sim_node goes free running
-    about pace_timeout later, says so in sim_status (and a warning), and publishes on."""
+    about pace_timeout later, says so in sim_status (and a warning), and publishes on.
+
+    The recorder receives over UDP (:data:`conftest.KILLABLE_ENV`), as docs/FAULTS.md advises
+    for a recorder that may be killed: over shared memory, one kill in 20 landed
+    inside a receive and left its port's lock held, and Fast DDS then blocked sim_node's
+    publishing to it for 2.5 to 6 s (1 s per attempt), a stall of the middleware this test
+    would otherwise report as a late decision."""
     timeout = 1.0
     bag, recorder, sim, node, idle, executor, status, spin = _paced_run(
-        rclpy_context, start_node, recorder_status, tmp_path, "-p", f"pace_timeout:={timeout}")
+        rclpy_context, start_node, recorder_status, tmp_path, "-p", f"pace_timeout:={timeout}",
+        recorder_env=KILLABLE_ENV)
     try:
         wait_for_nodes([sim, recorder], lambda: status.count("samples_published") >= 500,
                        START_TIMEOUT, spin=spin, message=lambda: f"500 samples ({status.values})")

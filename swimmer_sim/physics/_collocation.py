@@ -57,14 +57,14 @@ PLAIN, TO_KINK, FROM_KINK = 0, 1, 2
 #: parts of a failing one is sized by it, which saves a pass there.
 KINK_ORDER = 6.0
 
-STATUS_OK, STATUS_NO_NEWTON, STATUS_MESH, STATUS_NONFINITE, STATUS_SKIPPED = 0, 1, 2, 3, 4
+STATUS_OK, STATUS_NO_NEWTON, STATUS_MESH, STATUS_NONFINITE = 0, 1, 2, 3
+#: (4, "not attempted", was a point left to shooting before collocation solved all of them)
 STATUS_NO_SHOOTING = 5
 STATUS_TEXT = {
     STATUS_OK: "ok",
     STATUS_NO_NEWTON: "Newton's method on the collocation equations did not converge",
     STATUS_MESH: "the mesh did not resolve the orbit within the piece and pass limits",
     STATUS_NONFINITE: "non-finite values in the collocation equations",
-    STATUS_SKIPPED: "not attempted",
     STATUS_NO_SHOOTING: "Newton shooting on the cycle map did not converge",
 }
 
@@ -267,8 +267,11 @@ def _residual(vref, v, force, mag, weight, n_pieces, a, total, res):
 
 
 @njit(cache=True)
-def _newton_step(slope, res, weight, n_pieces, a, total, step, work_x, work_z):
-    """The Newton correction of all collocation values (cyclic affine recursion).
+def _newton_step(slope, res, weight, n_pieces, a, total, step, work_x, work_z, dforce,
+                 force_x, force_z):
+    """The Newton correction of all collocation values (cyclic affine recursion), and in
+    ``dforce`` the change of the drag F_v dv it predicts (N; finite where the slope is
+    infinite and the value pinned).
 
     Columns are scaled by sigma = 1 / (1 + w |F_v| / M), so that a large or infinite drag
     slope pins its value instead of overflowing. Returns the discrete cycle-map slope (the
@@ -303,6 +306,10 @@ def _newton_step(slope, res, weight, n_pieces, a, total, step, work_x, work_z):
         for j in range(s):
             work_x[k, j] = sigma[j] * x[j]
             work_z[k, j] = sigma[j] * z[j]
+            # w F_v dv / M is -(1 - sigma) times the scaled unknown
+            f = -(1.0 - sigma[j]) * total / weight[k, j] if weight[k, j] != 0.0 else 0.0
+            force_x[k, j] = f * x[j]
+            force_z[k, j] = f * z[j]
     # d_{k+1} = a_k + b_k d_k around the cycle; d_0 = d_K.
     alpha = 0.0
     beta = 1.0
@@ -313,8 +320,79 @@ def _newton_step(slope, res, weight, n_pieces, a, total, step, work_x, work_z):
     for k in range(n_pieces):
         for i in range(s):
             step[k, i] = work_x[k, i] + work_z[k, i] * d
+            dforce[k, i] = force_x[k, i] + force_z[k, i] * d
         d = step[k, s - 1]
     return beta
+
+
+@njit(cache=True)
+def _velocity_at_force(kind, dp, mu1, mu2, l1, l2, rd, target, v, guess):
+    """The velocity V whose drag F(V) is ``target`` (N) at shape rate ``rd``, starting from
+    ``v`` and ``guess``: F decreases in V, so a bracket follows by widening steps from v and
+    the root by safeguarded Newton (bisection where Newton leaves the bracket: at a body's
+    zero velocity the slope is infinite)."""
+    aim = -target
+    e1 = eta_slope(kind, dp, v + l1 * rd)[0]
+    e2 = eta_slope(kind, dp, v - l2 * rd)[0]
+    g_v = mu1 * e1 + mu2 * e2 - aim
+    if g_v == 0.0:
+        return v
+    direction = 1.0 if g_v < 0.0 else -1.0
+    width = max(abs(guess - v), 4.0 * _EPS * abs(v) + 1e-300)
+    other = v
+    for _ in range(200):
+        other = v + direction * width
+        e1 = eta_slope(kind, dp, other + l1 * rd)[0]
+        e2 = eta_slope(kind, dp, other - l2 * rd)[0]
+        g_other = mu1 * e1 + mu2 * e2 - aim
+        if g_other == 0.0:
+            return other
+        if (g_other > 0.0) == (g_v < 0.0):
+            break
+        v = other
+        width *= 4.0
+    lo, hi = (v, other) if direction > 0.0 else (other, v)
+    w = guess if lo < guess < hi else 0.5 * (lo + hi)
+    for _ in range(200):
+        e1, s1 = eta_slope(kind, dp, w + l1 * rd)
+        e2, s2 = eta_slope(kind, dp, w - l2 * rd)
+        g = mu1 * e1 + mu2 * e2 - aim
+        if g == 0.0:
+            return w
+        if g < 0.0:
+            lo = w
+        else:
+            hi = w
+        dg = mu1 * s1 + mu2 * s2
+        new = w - g / dg if math.isfinite(dg) and dg > 0.0 else math.nan
+        if not lo < new < hi:
+            new = 0.5 * (lo + hi)
+        if (abs(new - w) <= 2.0 * _EPS * abs(w)
+                or hi - lo <= 4.0 * _EPS * max(abs(lo), abs(hi))):
+            return new
+        w = new
+    return w
+
+
+@njit(cache=True)
+def _trial_values(kind, dp, mu1, mu2, l1, l2, vref, v, step, dforce, force, slope, weight, rd,
+                  n_pieces, total, lam, trial):
+    """Newton's values v + lam step, except where the drag is stiff (w |F_v| / M > 1): there
+    the drag moves by lam times the change Newton predicts and the value follows it. The
+    drag's inverse is smooth where the drag has an infinite slope (a power law with beta < 1
+    at a zero body velocity), where Newton's step in the value overshoots by a factor
+    1 / beta - 1 or more (for ``|u|^beta``: Newton on it alternates or diverges)."""
+    s = v.shape[1]
+    for k in range(n_pieces):
+        for i in range(s):
+            linear = v[k, i] + lam * step[k, i]
+            w = weight[k, i]
+            if w != 0.0 and w * abs(slope[k, i]) > total:
+                trial[k, i] = _velocity_at_force(kind, dp, mu1, mu2, l1, l2, rd[k, i],
+                                                 force[k, i] + lam * dforce[k, i],
+                                                 vref + v[k, i], vref + linear) - vref
+            else:
+                trial[k, i] = linear
 
 
 @njit(cache=True)
@@ -513,8 +591,8 @@ def _transfer(tb, kinds, qs, n, v, new_tb, new_kinds, new_qs, m, new_v, c, point
 
 @njit(cache=True)
 def solve_orbit(kind, dp, mu1, mu2, m1, m2, period, amplitude, ratio, tau, stiff, v_guess,
-                has_guess, rtol, xfloor, q_kink, kink_power, c, a, points, bary, to_legendre,
-                gx, gw, to_gauss,
+                has_guess, rtol, xfloor, q_kink, kink_power, kinked, c, a, points, bary,
+                to_legendre, gx, gw, to_gauss,
                 n_initial, max_newton, max_passes, work, mesh, ints, diag):
     """Periodic orbit of one swimmer by collocation; see the module docstring.
 
@@ -524,7 +602,8 @@ def solve_orbit(kind, dp, mu1, mu2, m1, m2, period, amplitude, ratio, tau, stiff
     at the stroke starts), else start from the uniform motion, or from ``v_guess`` (m/s) with
     ``has_guess``; ``rtol`` and ``xfloor`` (m): the target error of the net displacement is
     about rtol (|net| + xfloor); ``q_kink`` and ``kink_power`` from
-    :func:`kink_substitution`; the tableau of
+    :func:`kink_substitution`; ``kinked``: the stiff values of a Newton step follow the drag
+    it predicts (:func:`_trial_values`; for power laws with beta < 1 at small Re); the tableau of
     :func:`radau_tableau`; ``n_initial`` pieces per stroke to start with; iteration limits.
     ``work``, ``mesh``, ``ints`` are scratch arrays of :func:`workspace`; ``diag`` (shape
     (MAX_PIECES + 1, 2)) receives the final mesh (column 0) and each piece's error over its
@@ -554,6 +633,7 @@ def solve_orbit(kind, dp, mu1, mu2, m1, m2, period, amplitude, ratio, tau, stiff
                                                    work[5], work[6], work[7])
     wx, wz, trial, tforce, tslope, tmag, new_v = (work[8], work[9], work[10], work[11],
                                                   work[12], work[13], work[14])
+    dforce, fx, fz = work[15], work[16], work[17]
     vals = np.empty(s + 1)
     _layout(tb, kinds, qs, n, c, period, amplitude, ratio, weight, rd)
     # The unknowns are departures from vref (the uniform motion at large Re): where the
@@ -569,7 +649,8 @@ def solve_orbit(kind, dp, mu1, mu2, m1, m2, period, amplitude, ratio, tau, stiff
     else:
         vref = _uniform_velocity(kind, dp, mu1, mu2, l1, l2, rd, weight, n, b)
         v[:n] = 0.0
-    smear = 1e-6 * amplitude / period if kind == POWER and dp[0] < 1.0 else 0.0
+    # (Newton in the drag needs the true slope: an infinite one just pins the value)
+    smear = 1e-6 * amplitude / period if kind == POWER and dp[0] < 1.0 and not kinked else 0.0
     evaluations = 0
     iterations = 0
     beta = 0.0
@@ -590,7 +671,8 @@ def solve_orbit(kind, dp, mu1, mu2, m1, m2, period, amplitude, ratio, tau, stiff
             if worst <= 1.0:
                 converged = True        # the residual is rounding: nothing more to gain
                 break
-            beta = _newton_step(slope, res, weight, n, a, total, step, wx, wz)
+            beta = _newton_step(slope, res, weight, n, a, total, step, wx, wz, dforce, fx,
+                                fz)
             iterations += 1
             biggest = 0.0
             for k in range(n):
@@ -609,18 +691,28 @@ def solve_orbit(kind, dp, mu1, mu2, m1, m2, period, amplitude, ratio, tau, stiff
                     vmax = max(vmax, abs(v[k, i] + step[k, i]))
             if _settled(biggest, previous_step, step_tol + 8.0 * _EPS * vmax,
                         amplitude / period):
+                if kinked:
+                    # (the stiff values where the drag is Newton's: no linear model there)
+                    _trial_values(kind, dp, mu1, mu2, l1, l2, vref, v, step, dforce, force,
+                                  slope, weight, rd, n, total, 1.0, trial)
                 for k in range(n):
                     for i in range(s):
-                        trial[k, i] = v[k, i] + step[k, i]
+                        if not kinked:
+                            trial[k, i] = v[k, i] + step[k, i]
                         tslope[k, i] = slope[k, i]
                         tmag[k, i] = mag[k, i]
-                        linear = force[k, i] + slope[k, i] * step[k, i]
+                        linear = force[k, i] + (dforce[k, i] if kinked
+                                                else slope[k, i] * step[k, i])
                         tforce[k, i] = linear if math.isfinite(linear) else force[k, i]
                 accepted = True
             for _ls in range(0 if accepted else 30):
-                for k in range(n):
-                    for i in range(s):
-                        trial[k, i] = v[k, i] + lam * step[k, i]
+                if kinked:
+                    _trial_values(kind, dp, mu1, mu2, l1, l2, vref, v, step, dforce, force,
+                                  slope, weight, rd, n, total, lam, trial)
+                else:
+                    for k in range(n):
+                        for i in range(s):
+                            trial[k, i] = v[k, i] + lam * step[k, i]
                 _evaluate(kind, dp, mu1, mu2, l1, l2, vref, trial, rd, n, tforce, tslope, tmag,
                           smear)
                 evaluations += n * s
@@ -794,7 +886,11 @@ def solve_orbit(kind, dp, mu1, mu2, m1, m2, period, amplitude, ratio, tau, stiff
                 for i in range(s):
                     radau += b[i] * (weight[k, i] / h) * force[k, i]
                     size += b[i] * (weight[k, i] / h) * mag[k, i]
-                    stiffness = max(stiffness, abs(slope[k, i]))
+                    if math.isfinite(slope[k, i]):
+                        # (an infinite slope, a value exactly at a body's zero velocity,
+                        # where nothing smears it, is one point's; its neighbours' show
+                        # how stiff the piece is)
+                        stiffness = max(stiffness, abs(slope[k, i]))
                 # the two drag terms nearly cancel where the orbit is stiff: their rounding
                 # is no error either, nor that of the values, which the slope carries into it
                 qerr = (max(0.0, abs(quad - radau) - 16.0 * _EPS * size) * h / total
@@ -872,7 +968,7 @@ def solve_orbit(kind, dp, mu1, mu2, m1, m2, period, amplitude, ratio, tau, stiff
 def workspace(s: int = STAGES):
     """Scratch arrays of :func:`solve_orbit` (about 2 MB; reuse them: fresh pages cost more
     than a small orbit)."""
-    return (np.empty((15, MAX_PIECES, s)), np.empty((6, MAX_PIECES + 1)),
+    return (np.empty((18, MAX_PIECES, s)), np.empty((6, MAX_PIECES + 1)),
             np.empty((4, MAX_PIECES), dtype=np.int64), np.empty((MAX_PIECES + 1, 2)))
 
 
@@ -897,26 +993,25 @@ def reynolds_number(kind, dp, mu1, mu2, m1, m2, period, amplitude):
 
 
 @njit(cache=True)
-def solve_orbits(kind, dp, setup, has_guess, rtol, shoot_reynolds, shoot_reynolds_mild,
+def solve_orbits(kind, dp, setup, has_guess, rtol, kink_reynolds, kink_reynolds_mild,
                  n_initial, max_newton, max_passes, work, mesh, ints, diag, out):
     """:func:`solve_orbit` for a batch: ``dp`` (n x 5) the drag parameters, ``setup`` (n x 10,
     :data:`SETUP_COLUMNS`) the rest, scratch arrays from :func:`workspace`, into ``out``
     (n x 6, :data:`OUT_COLUMNS`). The Reynolds number decides the start (below 1 the zero-Re
     motion and a mesh graded at the stroke starts, with tau = Re T); power laws with
-    beta < 0.5 below ``shoot_reynolds``, and with 0.5 <= beta < 1 below
-    ``shoot_reynolds_mild``, get status :data:`STATUS_SKIPPED` (left to shooting)."""
+    beta < 0.5 below ``kink_reynolds``, and with 0.5 <= beta < 1 below
+    ``kink_reynolds_mild``, are solved ``kinked`` (:func:`solve_orbit`: Newton's stiff
+    values follow the drag, no breakpoints at the body-velocity zeros)."""
     for i in range(setup.shape[0]):
         row = setup[i]
         re = reynolds_number(kind, dp[i], row[0], row[1], row[2], row[3], row[4], row[5])
         out[i, 5] = re
-        if kind == POWER and dp[i, 0] < 1.0 and re < (
-                shoot_reynolds if dp[i, 0] < 0.5 else shoot_reynolds_mild):
-            out[i, 3] = STATUS_SKIPPED
-            continue
-        q_kink = 0.0 if kind == CARREAU and re < CROSSING_REYNOLDS else row[8]
+        kinked = kind == POWER and dp[i, 0] < 1.0 and re < (
+            kink_reynolds if dp[i, 0] < 0.5 else kink_reynolds_mild)
+        q_kink = 0.0 if (kind == CARREAU and re < CROSSING_REYNOLDS) or kinked else row[8]
         v0, net, slope, status, _, its, _ = solve_orbit(
             kind, dp[i], row[0], row[1], row[2], row[3], row[4], row[5], row[6], re * row[4],
-            re < 1.0, row[7], has_guess, rtol, XFLOOR * row[5], q_kink, row[9], _C, _A,
+            re < 1.0, row[7], has_guess, rtol, XFLOOR * row[5], q_kink, row[9], kinked, _C, _A,
             _POINTS, _BARY, _TO_LEGENDRE, _GX, _GW, _TO_GAUSS, n_initial, max_newton,
             max_passes, work,
             mesh, ints, diag)

@@ -33,12 +33,12 @@ DEFAULT_RTOL = 1e-9
 #: Power laws with beta < 0.5 below this Re go to shooting (see :func:`periodic_orbit`):
 #: collocation Newton converges there only linearly (measured: beta = 0.25 at Re 0.17 and 0.29
 #: does not converge in 50 iterations).
-SHOOTING_REYNOLDS = 0.5
+KINK_REYNOLDS = 0.5
 #: The same for 0.5 <= beta < 1, whose kink is milder: collocation converges in 10 to 20
 #: iterations down to Re 0.13, 10 times faster than shooting, and keeps the accuracy claim
 #: there (measured on 70 random designs, beta 0.5 .. 0.9, Re 0.13 .. 0.5, against shooting at
 #: rtol 1e-13: 0.47 of it at worst); at Re 0.09 (beta 0.5) it does not converge.
-SHOOTING_REYNOLDS_MILD = 0.15
+KINK_REYNOLDS_MILD = 0.15
 #: Tolerance of that shooting (its own, SDIRK local-error scale): the loosest that keeps the
 #: accuracy claim there (measured against the frozen reference: 0.05 of it; 1e-9 gives 0.6).
 SHOOTING_RTOL = 1e-10
@@ -147,8 +147,8 @@ def periodic_orbit(model: Inchworm, gait: ReciprocalGait, *, rtol=DEFAULT_RTOL,
     setup[:, 4], setup[:, 5], setup[:, 6], setup[:, 7] = period, amp, ratio, guess
     setup[:, 8:10] = _kink_treatment(kind, dp)
     out = np.empty((m1.size, len(_collocation.OUT_COLUMNS)))
-    _collocation.solve_orbits(kind, dp, setup, v0_guess is not None, rtol, SHOOTING_REYNOLDS,
-                              SHOOTING_REYNOLDS_MILD, 4, 50, 24, *_workspace(), out)
+    _collocation.solve_orbits(kind, dp, setup, v0_guess is not None, rtol, KINK_REYNOLDS,
+                              KINK_REYNOLDS_MILD, 4, 50, 24, *_workspace(), out)
     rest = np.flatnonzero(out[:, 3] != STATUS_OK)
     if rest.size:
         # shooting, for the points collocation skipped or could not resolve

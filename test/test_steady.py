@@ -189,6 +189,46 @@ def test_result_does_not_depend_on_the_first_guess(fluid, beta, m1, period):
         assert float(other.v0) == pytest.approx(float(auto.v0), rel=1e-12, abs=1e-15 * scale)
 
 
+#: Power laws with beta < 1 at small Re (beta < 0.5 below Re 0.5, 0.5 <= beta < 1 below Re
+#: 0.15): the orbit crosses a body's zero velocity, where the drag's slope is infinite, and
+#: collocation Newton did not converge there until its stiff values followed the drag.
+LOW_RE_KINKED = [row for section in ("accuracy", "bench", "mixed")
+                 for row in reference_rows(section)
+                 if row["fluid"] == "power" and row["beta"] < 1
+                 and row["reynolds"] < (0.5 if row["beta"] < 0.5 else 0.15)]
+
+
+@pytest.mark.parametrize("row", LOW_RE_KINKED, ids=lambda row: (
+    f"beta{row['beta']}-Re{row['reynolds']:.2g}"))
+def test_low_reynolds_kinked_orbits_are_collocated_within_the_claim(monkeypatch, row):
+    from swimmer_sim.physics import _collocation
+
+    def no_shooting(*args):
+        raise AssertionError("went to shooting")
+
+    monkeypatch.setattr(_collocation, "shoot_orbits", no_shooting)
+    model, gait = batch_of([row])
+    orbit = periodic_orbit(model, gait)
+    ref = row["net_displacement_per_cycle"]
+    bound = contract(ref, row["amplitude"]) + 2 * row["reference_spread"]
+    assert abs(float(orbit.net_displacement_per_cycle[0]) - ref) <= bound
+    assert float(orbit.v0[0]) == pytest.approx(row["v0"], rel=1e-8, abs=1e-12)
+
+
+@pytest.mark.parametrize("beta,m1", [(0.5, 2.0**-10), (0.25, 2.0**-8)])
+def test_low_reynolds_kinked_orbit_agrees_with_cycles_from_rest(beta, m1):
+    """The cycle map's slope is ~0 there: the second cycle from rest is the periodic one."""
+    model = Inchworm(PowerLaw(beta), m1=m1)
+    gait = ReciprocalGait(1.0)
+    orbit = periodic_orbit(model, gait)
+    assert float(orbit.cycle_map_slope) < 1e-6
+    cycles = integrate_cycles(model, gait, 2, rtol=1e-12)
+    assert float(orbit.net_displacement_per_cycle) == pytest.approx(
+        float(cycles[-1].com_displacement), rel=1e-9)
+    assert float(orbit.v0) == pytest.approx(float(cycles[-1].com_velocity), rel=1e-8,
+                                            abs=1e-12)
+
+
 def test_failed_points_are_nan_with_a_reason_and_the_others_kept(monkeypatch):
     """A point that neither collocation nor the shooting fallback resolves (forced here)."""
     from swimmer_sim.physics import _collocation

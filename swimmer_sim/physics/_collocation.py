@@ -19,6 +19,17 @@ re-located from the orbit (Newton's step on u(t*) = 0) until it stays put. The c
 point at t* itself has zero weight (dt/dtau = 0), so the infinite drag slope there never
 enters Newton's matrix.
 
+At small Re a power law with beta < 1 (an orbit solved ``kinked``) crosses a body's zero
+velocity with the orbit nearly at rest there: the body's velocity follows the quasi-static
+balance, ~ |t - t*|^(1 / beta), and Newton's linear step in the value overshoots the
+|u|^beta drag (for beta = 1/2 it alternates for good, for beta < 1/2 it diverges), and the
+crossing moves with the orbit like a double root, which Newton's step on u(t*) = 0 chases
+without end. There the mesh gets no breakpoint at the crossings (they are resolved by the
+refinement, whose split of a piece across one assumes order 1), no smeared slope, and where
+the drag is stiff (w |F_v| / M > 1) Newton's step moves the drag by what it predicts and the
+value follows by inverting the drag (a bracketed scalar root): the drag's inverse is smooth
+where the drag has its infinite slope.
+
 Each piece is checked by the Legendre coefficients of its polynomial (the two highest against
 the velocity tolerance: the error of the interior values, which is what the net displacement
 integrates) and by a Gauss quadrature of the drag along the polynomial against the Radau sum
@@ -56,6 +67,9 @@ PLAIN, TO_KINK, FROM_KINK = 0, 1, 2
 #: where the crossing is near a stroke end, where u' is small, not STAGES): the number of
 #: parts of a failing one is sized by it, which saves a pass there.
 KINK_ORDER = 6.0
+#: The same for a piece across a body-velocity zero without a breakpoint there (an orbit
+#: solved ``kinked``): about 1 (measured 2026-12-22: its excess halves as it is halved).
+CROSSING_ORDER = 1.0
 
 STATUS_OK, STATUS_NO_NEWTON, STATUS_MESH, STATUS_NONFINITE = 0, 1, 2, 3
 #: (4, "not attempted", was a point left to shooting before collocation solved all of them)
@@ -541,6 +555,22 @@ def _find_crossing(k, start, v, vref, rd, tb, kinds, qs, c, points, bary, l1, l2
 
 
 @njit(cache=True)
+def _crosses(k, start, v, vref, rd, l1, l2):
+    """Whether a body velocity changes sign in piece k (at its points; vref + v)."""
+    s = v.shape[1]
+    rd_start = rd[k - 1, s - 1] if k > 0 else 0.0
+    prev1 = vref + start + l1 * rd_start
+    prev2 = vref + start - l2 * rd_start
+    for i in range(s):
+        u1 = vref + v[k, i] + l1 * rd[k, i]
+        u2 = vref + v[k, i] - l2 * rd[k, i]
+        if prev1 * u1 <= 0.0 or prev2 * u2 <= 0.0:
+            return True
+        prev1, prev2 = u1, u2
+    return False
+
+
+@njit(cache=True)
 def _kink_shift(k, tb, v, vref, force, rd, bodies, qs, n, l1, l2, mu1, mu2, total, period,
                 amplitude, ratio, closure, kink_power, budget):
     """How far the crossing at the end of TO_KINK piece k should move (Newton's step on
@@ -928,6 +958,8 @@ def solve_orbit(kind, dp, mu1, mu2, m1, m2, period, amplitude, ratio, tau, stiff
                 continue
             # split in two (a piece at a crossing keeps its kind on its crossing's side)
             order = s if kinds[k] == PLAIN else KINK_ORDER
+            if kinked and _crosses(k, start, v, vref, rd, l1, l2):
+                order = CROSSING_ORDER
             parts = int(math.ceil(1.3 * excess ** (1.0 / order)))
             parts = max(2, min(parts, 4))
             for j in range(1, parts + 1):

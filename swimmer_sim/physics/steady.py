@@ -30,17 +30,23 @@ STATUS_OK = _collocation.STATUS_OK
 _STATUS_TEXT = _collocation.STATUS_TEXT
 #: Default target relative error of the net displacement per cycle.
 DEFAULT_RTOL = 1e-9
-#: Power laws with beta < 0.5 below this Re go to shooting (see :func:`periodic_orbit`):
-#: collocation Newton converges there only linearly (measured: beta = 0.25 at Re 0.17 and 0.29
-#: does not converge in 50 iterations).
+#: Power laws with beta < 0.5 below this Re are collocated ``kinked`` (see
+#: :func:`periodic_orbit`): with breakpoints at the body-velocity zeros, collocation Newton
+#: converges there only linearly (measured: beta = 0.25 at Re 0.17 and 0.29 does not converge
+#: in 50 iterations).
 KINK_REYNOLDS = 0.5
-#: The same for 0.5 <= beta < 1, whose kink is milder: collocation converges in 10 to 20
-#: iterations down to Re 0.13, 10 times faster than shooting, and keeps the accuracy claim
-#: there (measured on 70 random designs, beta 0.5 .. 0.9, Re 0.13 .. 0.5, against shooting at
-#: rtol 1e-13: 0.47 of it at worst); at Re 0.09 (beta 0.5) it does not converge.
+#: The same for 0.5 <= beta < 1, whose kink is milder: with breakpoints collocation converges in
+#: 10 to 20 iterations down to Re 0.13 and keeps the accuracy claim there (measured on 70 random
+#: designs, beta 0.5 .. 0.9, Re 0.13 .. 0.5, against shooting at rtol 1e-13: 0.47 of it at
+#: worst); at Re 0.09 (beta 0.5) it does not converge. Below both, ``kinked`` collocation
+#: converges everywhere measured (2026-12-22: the 19 frozen orbits there within 0.033 of the
+#: claim plus the reference's spread, 40 random designs, beta 0.25 .. 0.95, within 0.016 of it
+#: against shooting at rtol 1e-13).
 KINK_REYNOLDS_MILD = 0.15
-#: Tolerance of that shooting (its own, SDIRK local-error scale): the loosest that keeps the
-#: accuracy claim there (measured against the frozen reference: 0.05 of it; 1e-9 gives 0.6).
+#: Tolerance of the shooting fallback, for an orbit collocation does not resolve (its own,
+#: SDIRK local-error scale): the loosest that kept the accuracy claim where it solved the
+#: orbits now collocated ``kinked`` (measured against the frozen reference: 0.05 of it; 1e-9
+#: gives 0.6).
 SHOOTING_RTOL = 1e-10
 
 
@@ -128,10 +134,12 @@ def periodic_orbit(model: Inchworm, gait: ReciprocalGait, *, rtol=DEFAULT_RTOL,
 
     Notes
     -----
-    Power laws with beta < 0.5 at Re < 0.5 and with 0.5 <= beta < 1 at Re < 0.15, and any
-    orbit the collocation does not resolve, are found by Newton shooting on the SDIRK cycle
-    map instead (each stage a bracketed scalar root, which converges on the infinite-slope
-    kink such an orbit sits on).
+    Power laws with beta < 0.5 at Re < 0.5 and with 0.5 <= beta < 1 at Re < 0.15 cross a
+    body's zero velocity, where the drag's slope is infinite, with the orbit nearly at rest
+    there; they are collocated without breakpoints at those zeros, and where the drag is stiff
+    Newton's step moves the drag, not the velocity (:func:`._collocation.solve_orbit`,
+    ``kinked``). An orbit the collocation does not resolve is found by Newton shooting on the
+    SDIRK cycle map instead (each stage a bracketed scalar root).
     """
     if not 0 < rtol < 1:
         raise ValueError(f"rtol must be in (0, 1), got {rtol}")

@@ -25,7 +25,7 @@ balance, ~ |t - t*|^(1 / beta), and Newton's linear step in the value overshoots
 |u|^beta drag (for beta = 1/2 it alternates for good, for beta < 1/2 it diverges), and the
 crossing moves with the orbit like a double root, which Newton's step on u(t*) = 0 chases
 without end. There the mesh gets no breakpoint at the crossings (they are resolved by the
-refinement, whose split of a piece across one assumes order 1), no smeared slope, and where
+refinement, which splits a piece across one around it), no smeared slope, and where
 the drag is stiff (w |F_v| / M > 1) Newton's step moves the drag by what it predicts and the
 value follows by inverting the drag (a bracketed scalar root): the drag's inverse is smooth
 where the drag has its infinite slope.
@@ -70,6 +70,10 @@ KINK_ORDER = 6.0
 #: The same for a piece across a body-velocity zero without a breakpoint there (an orbit
 #: solved ``kinked``): about 1 (measured 2026-12-22: its excess halves as it is halved).
 CROSSING_ORDER = 1.0
+#: The smallest middle part of such a piece split around its crossing, in units of the piece
+#: (measured 2026-12-22 on the frozen orbits solved ``kinked``: 1/32 costs least, 1/16, 1/8
+#: and 1/4 1.07x, 1.2x and 1.45x more; halving instead 1.5x more).
+CROSSING_SPLIT = 1.0 / 32.0
 
 STATUS_OK, STATUS_NO_NEWTON, STATUS_MESH, STATUS_NONFINITE = 0, 1, 2, 3
 #: (4, "not attempted", was a point left to shooting before collocation solved all of them)
@@ -959,7 +963,21 @@ def solve_orbit(kind, dp, mu1, mu2, m1, m2, period, amplitude, ratio, tau, stiff
             # split in two (a piece at a crossing keeps its kind on its crossing's side)
             order = s if kinds[k] == PLAIN else KINK_ORDER
             if kinked and _crosses(k, start, v, vref, rd, l1, l2):
+                # A piece across a body-velocity zero (no breakpoint there): its error is the
+                # kink's, of order 1, so three parts, the middle one around the crossing as
+                # small as its excess asks for (but 1/32 of the piece: the crossing moves as
+                # the orbit converges), where halves would take a pass per halving.
                 order = CROSSING_ORDER
+                crossing = _find_crossing(k, start, v, vref, rd, tb, kinds, qs, c, points,
+                                          bary, l1, l2, period, amplitude, ratio)[0]
+                half = 0.5 * h * max(1.0 / (1.3 * excess), CROSSING_SPLIT)
+                if crossing - half > t0 + 0.05 * h and crossing + half < t1 - 0.05 * h:
+                    for edge in (crossing - half, crossing + half, t1):
+                        m += 1
+                        new_tb[m] = edge
+                        new_kinds[m - 1], new_qs[m - 1], new_bodies[m - 1] = PLAIN, 1.0, 0
+                        new_checked[m - 1] = math.inf
+                    continue
             parts = int(math.ceil(1.3 * excess ** (1.0 / order)))
             parts = max(2, min(parts, 4))
             for j in range(1, parts + 1):

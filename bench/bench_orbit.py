@@ -10,8 +10,8 @@ the accuracy claim 1e-9 |net| + 1e-11 A (``err/claim``; below 1 meets it).
    and per single call, each against the paper's method for that point: ``ratio``.
 2. Throughput on 200 random designs (every fluid, mass, period, ratio): orbits per second on
    one core, batched by fluid, against the Newton-shooting SDIRK solver this project used
-   before (its rtol 1e-11 default; it remains the fallback for power laws with beta < 1 at
-   small Re).
+   before (its rtol 1e-11 default; it remains the fallback for any orbit collocation does not
+   resolve).
 
 Run on one core: ``NUMBA_NUM_THREADS=1 .venv/bin/python bench/bench_orbit.py [--quick]``.
 """

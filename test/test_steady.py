@@ -93,9 +93,11 @@ def test_orbit_agrees_with_brute_force_integration_from_rest(fluid, beta, m1, pe
 
 #: Points of a 10^5-orbit sweep (power law, beta 0.5, Re ~ 0.008) where the cycle map's slope is
 #: 0 and Newton shooting once alternated between two step grids whose end velocities differ by
-#: 8e-12 m/s (the adaptive steps' noise, above rtol where the cycle ends on the kink).
+#: 8e-12 m/s (the adaptive steps' noise, above rtol where the cycle ends on the kink). They are
+#: collocated (kinked) now; the check against cycles from rest stays.
 @pytest.mark.parametrize("m1,frequency", [(0.0257, 0.0572), (0.1119, 0.02154), (0.3209, 0.01072)])
-def test_shooting_converges_where_step_selection_noise_exceeds_the_tolerance(m1, frequency):
+def test_orbit_converges_where_shooting_step_selection_noise_exceeded_the_tolerance(m1,
+                                                                                  frequency):
     model = Inchworm(PowerLaw(0.5), m1=m1)
     gait = ReciprocalGait(1.0 / frequency)
     orbit = periodic_orbit(model, gait)

@@ -39,9 +39,9 @@ KINK_REYNOLDS = 0.5
 #: 10 to 20 iterations down to Re 0.13 and keeps the accuracy claim there (measured on 70 random
 #: designs, beta 0.5 .. 0.9, Re 0.13 .. 0.5, against shooting at rtol 1e-13: 0.47 of it at
 #: worst); at Re 0.09 (beta 0.5) it does not converge. Below both, ``kinked`` collocation
-#: converges everywhere measured (2026-12-22: the 19 frozen orbits there within 0.033 of the
-#: claim plus the reference's spread, 40 random designs, beta 0.25 .. 0.95, within 0.016 of it
-#: against shooting at rtol 1e-13).
+#: converges everywhere measured (2026-12-22: the 19 frozen orbits there within 0.021 of the
+#: claim plus the reference's spread, 70 random designs, beta 0.25 .. 0.95, within 0.0076 of
+#: it against shooting at rtol 1e-13).
 KINK_REYNOLDS_MILD = 0.15
 #: Tolerance of the shooting fallback, for an orbit collocation does not resolve (its own,
 #: SDIRK local-error scale): the loosest that kept the accuracy claim where it solved the

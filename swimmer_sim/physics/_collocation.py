@@ -26,9 +26,10 @@ balance, ~ |t - t*|^(1 / beta), and Newton's linear step in the value overshoots
 crossing moves with the orbit like a double root, which Newton's step on u(t*) = 0 chases
 without end. There the mesh gets no breakpoint at the crossings (they are resolved by the
 refinement, which splits a piece across one around it), no smeared slope, and where
-the drag is stiff (w |F_v| / M > 1) Newton's step moves the drag by what it predicts and the
-value follows by inverting the drag (a bracketed scalar root): the drag's inverse is smooth
-where the drag has its infinite slope.
+the drag is stiff (w |F_v| / M > 1) and the step reaches a tenth of the way to a body's zero
+velocity, Newton's step moves the drag by what it predicts and the value follows by
+inverting the drag (a bracketed scalar root): the drag's inverse is smooth where the drag
+has its infinite slope.
 
 Each piece is checked by the Legendre coefficients of its polynomial (the two highest against
 the velocity tolerance: the error of the interior values, which is what the net displacement
@@ -74,6 +75,11 @@ CROSSING_ORDER = 1.0
 #: (measured 2026-12-22 on the frozen orbits solved ``kinked``: 1/32 costs least, 1/16, 1/8
 #: and 1/4 1.07x, 1.2x and 1.45x more; halving instead 1.5x more).
 CROSSING_SPLIT = 1.0 / 32.0
+#: A ``kinked`` Newton step moves a stiff value through the drag where it reaches this
+#: fraction of the way to a body's zero velocity, elsewhere linearly (measured 2026-12-22 on
+#: the frozen orbits solved ``kinked``: 0.1 costs 1.4x to 2.6x less than moving every stiff
+#: value through the drag, 0.01 1.3x to 2.4x less).
+NEAR_ZERO = 0.1
 
 STATUS_OK, STATUS_NO_NEWTON, STATUS_MESH, STATUS_NONFINITE = 0, 1, 2, 3
 #: (4, "not attempted", was a point left to shooting before collocation solved all of them)
@@ -395,8 +401,9 @@ def _velocity_at_force(kind, dp, mu1, mu2, l1, l2, rd, target, v, guess):
 @njit(cache=True)
 def _trial_values(kind, dp, mu1, mu2, l1, l2, vref, v, step, dforce, force, slope, weight, rd,
                   n_pieces, total, lam, trial):
-    """Newton's values v + lam step, except where the drag is stiff (w |F_v| / M > 1): there
-    the drag moves by lam times the change Newton predicts and the value follows it. The
+    """Newton's values v + lam step, except where the drag is stiff (w |F_v| / M > 1) and the
+    step reaches :data:`NEAR_ZERO` of the way to a body's zero velocity: there the drag moves by
+    lam times the change Newton predicts and the value follows it. The
     drag's inverse is smooth where the drag has an infinite slope (a power law with beta < 1
     at a zero body velocity), where Newton's step in the value overshoots by a factor
     1 / beta - 1 or more (for ``|u|^beta``: Newton on it alternates or diverges)."""
@@ -405,7 +412,11 @@ def _trial_values(kind, dp, mu1, mu2, l1, l2, vref, v, step, dforce, force, slop
         for i in range(s):
             linear = v[k, i] + lam * step[k, i]
             w = weight[k, i]
-            if w != 0.0 and w * abs(slope[k, i]) > total:
+            # (a step within a tenth of the distance to the nearest body's zero velocity sees
+            # the drag smooth: the linear update is good there, and costs no root)
+            near = min(abs(vref + v[k, i] + l1 * rd[k, i]), abs(vref + v[k, i] - l2 * rd[k, i]))
+            if (w != 0.0 and w * abs(slope[k, i]) > total
+                    and not lam * abs(step[k, i]) < NEAR_ZERO * near):
                 trial[k, i] = _velocity_at_force(kind, dp, mu1, mu2, l1, l2, rd[k, i],
                                                  force[k, i] + lam * dforce[k, i],
                                                  vref + v[k, i], vref + linear) - vref

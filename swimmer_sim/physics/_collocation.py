@@ -1027,7 +1027,7 @@ def solve_orbit(kind, dp, mu1, mu2, m1, m2, period, amplitude, ratio, tau, stiff
 
 
 def workspace(s: int = STAGES):
-    """Scratch arrays of :func:`solve_orbit` (about 2 MB; reuse them: fresh pages cost more
+    """Scratch arrays of :func:`solve_orbit` (about 3 MB; reuse them: fresh pages cost more
     than a small orbit)."""
     return (np.empty((18, MAX_PIECES, s)), np.empty((6, MAX_PIECES + 1)),
             np.empty((4, MAX_PIECES), dtype=np.int64), np.empty((MAX_PIECES + 1, 2)))

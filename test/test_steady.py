@@ -93,9 +93,11 @@ def test_orbit_agrees_with_brute_force_integration_from_rest(fluid, beta, m1, pe
 
 #: Points of a 10^5-orbit sweep (power law, beta 0.5, Re ~ 0.008) where the cycle map's slope is
 #: 0 and Newton shooting once alternated between two step grids whose end velocities differ by
-#: 8e-12 m/s (the adaptive steps' noise, above rtol where the cycle ends on the kink).
+#: 8e-12 m/s (the adaptive steps' noise, above rtol where the cycle ends on the kink). They are
+#: collocated (kinked) now; the check against cycles from rest stays.
 @pytest.mark.parametrize("m1,frequency", [(0.0257, 0.0572), (0.1119, 0.02154), (0.3209, 0.01072)])
-def test_shooting_converges_where_step_selection_noise_exceeds_the_tolerance(m1, frequency):
+def test_orbit_converges_where_shooting_step_selection_noise_exceeded_the_tolerance(m1,
+                                                                                  frequency):
     model = Inchworm(PowerLaw(0.5), m1=m1)
     gait = ReciprocalGait(1.0 / frequency)
     orbit = periodic_orbit(model, gait)
@@ -189,9 +191,22 @@ def test_result_does_not_depend_on_the_first_guess(fluid, beta, m1, period):
         assert float(other.v0) == pytest.approx(float(auto.v0), rel=1e-12, abs=1e-15 * scale)
 
 
+@pytest.mark.parametrize("beta,m1", [(0.25, 1.0), (0.25, 2.0**6), (0.5, 2.0**-4)])
+def test_a_wild_first_guess_gives_the_orbit_not_another_solution(beta, m1):
+    """A guess 50 stroke speeds off: Newton's method from it settled on values of 1e17 m/s
+    at beta 0.25, m1 = 1 kg (reported converged); the orbit must come out all the same,
+    within the accuracy claim (the departures from a far-off guess keep less precision)."""
+    model = Inchworm(PowerLaw(beta), m1=m1)
+    gait = ReciprocalGait(1.0)
+    auto = float(periodic_orbit(model, gait).net_displacement_per_cycle)
+    for guess in (-50.0, 5.0, 50.0):
+        net = float(periodic_orbit(model, gait, v0_guess=guess).net_displacement_per_cycle)
+        assert abs(net - auto) <= contract(auto, 1.0), (guess, net, auto)
+
+
 def kinked_low_reynolds_rows():
     """Frozen power laws with beta < 1 at Re < 0.5 (the accuracy grid and the random sample):
-    the orbit on the infinite-slope kink, solved by shooting on adaptive steps."""
+    the orbit on the infinite-slope kink."""
     rows = [row for section in ("accuracy", "mixed") for row in reference_rows(section)
             if row["fluid"] == "power" and row["beta"] < 1.0 and row["reynolds"] < 0.5]
     assert len({row["beta"] for row in rows}) == 3
@@ -200,7 +215,7 @@ def kinked_low_reynolds_rows():
 
 def test_kinked_low_reynolds_orbits_meet_a_tightened_claim_at_a_tightened_tolerance():
     """rtol 1e-11 brings them within a hundredth of the claim of the reference (its own
-    spread allowed for): the tolerance reaches the solver that finds them."""
+    spread allowed for): the tolerance reaches whichever solver finds them."""
     for row in kinked_low_reynolds_rows():
         model, gait = batch_of([row])
         net = periodic_orbit(model, gait, rtol=1e-11).net_displacement_per_cycle[0]
@@ -210,7 +225,8 @@ def test_kinked_low_reynolds_orbits_meet_a_tightened_claim_at_a_tightened_tolera
 
 
 def test_kinked_low_reynolds_orbits_do_not_depend_on_the_first_guess():
-    """Adaptive steps change with the cycle they are chosen on; the orbit must not."""
+    """Whatever path Newton's method takes from there (shooting's adaptive steps changed with
+    the cycle they were chosen on), the orbit must not."""
     for row in kinked_low_reynolds_rows():
         model, gait = batch_of([row])
         auto = periodic_orbit(model, gait)
@@ -220,6 +236,46 @@ def test_kinked_low_reynolds_orbits_do_not_depend_on_the_first_guess():
             assert other.net_displacement_per_cycle[0] == pytest.approx(
                 auto.net_displacement_per_cycle[0], rel=1e-12, abs=1e-15), row
             assert other.v0[0] == pytest.approx(auto.v0[0], rel=1e-12, abs=1e-15 * scale), row
+
+
+#: Power laws with beta < 1 at small Re (beta < 0.5 below Re 0.5, 0.5 <= beta < 1 below Re
+#: 0.15): the orbit crosses a body's zero velocity, where the drag's slope is infinite, and
+#: collocation Newton did not converge there until its stiff values followed the drag.
+LOW_RE_KINKED = [row for section in ("accuracy", "bench", "mixed")
+                 for row in reference_rows(section)
+                 if row["fluid"] == "power" and row["beta"] < 1
+                 and row["reynolds"] < (0.5 if row["beta"] < 0.5 else 0.15)]
+
+
+@pytest.mark.parametrize("row", LOW_RE_KINKED, ids=lambda row: (
+    f"beta{row['beta']}-Re{row['reynolds']:.2g}"))
+def test_low_reynolds_kinked_orbits_are_collocated_within_the_claim(monkeypatch, row):
+    from swimmer_sim.physics import _collocation
+
+    def no_shooting(*args):
+        raise AssertionError("went to shooting")
+
+    monkeypatch.setattr(_collocation, "shoot_orbits", no_shooting)
+    model, gait = batch_of([row])
+    orbit = periodic_orbit(model, gait)
+    ref = row["net_displacement_per_cycle"]
+    bound = contract(ref, row["amplitude"]) + 2 * row["reference_spread"]
+    assert abs(float(orbit.net_displacement_per_cycle[0]) - ref) <= bound
+    assert float(orbit.v0[0]) == pytest.approx(row["v0"], rel=1e-8, abs=1e-12)
+
+
+@pytest.mark.parametrize("beta,m1", [(0.5, 2.0**-10), (0.25, 2.0**-8)])
+def test_low_reynolds_kinked_orbit_agrees_with_cycles_from_rest(beta, m1):
+    """The cycle map's slope is ~0 there: the second cycle from rest is the periodic one."""
+    model = Inchworm(PowerLaw(beta), m1=m1)
+    gait = ReciprocalGait(1.0)
+    orbit = periodic_orbit(model, gait)
+    assert float(orbit.cycle_map_slope) < 1e-6
+    cycles = integrate_cycles(model, gait, 2, rtol=1e-12)
+    assert float(orbit.net_displacement_per_cycle) == pytest.approx(
+        float(cycles[-1].com_displacement), rel=1e-9)
+    assert float(orbit.v0) == pytest.approx(float(cycles[-1].com_velocity), rel=1e-8,
+                                            abs=1e-12)
 
 
 def test_failed_points_are_nan_with_a_reason_and_the_others_kept(monkeypatch):

@@ -57,7 +57,7 @@ def old_solver(model: Inchworm, gait: ReciprocalGait, rtol=1e-11):
     for i in range(m1.size):
         _kernels.periodic(model.drag.kind, dp[i], mu1[i], drag_ratio[i] * mu1[i], m1[i],
                           mass_ratio[i] * m1[i], period[i], amp[i], ratio[i], rtol,
-                          bool(re[i] < 1.0), vf[i], xf[i], 0.0, 50)
+                          bool(re[i] < 1.0), vf[i], xf[i], 0.0, 100)
 
 
 def model_of(row, m1=None):

@@ -204,6 +204,38 @@ def test_a_wild_first_guess_gives_the_orbit_not_another_solution(beta, m1):
         assert abs(net - auto) <= contract(auto, 1.0), (guess, net, auto)
 
 
+@pytest.mark.parametrize("fluid", ["power", "synovial_ha"])
+def test_the_shooting_fallback_alone_finds_the_frozen_orbits_within_the_claim(monkeypatch,
+                                                                             fluid):
+    """Collocation made to fail everywhere: shooting must still give every orbit of the
+    accuracy grid (here the power laws, and the fluid where a tenth of rtol missed the claim by
+    most, 3.2x). It froze its step grid on the second cycle from rest, far from the orbit, and
+    stopped where Newton on that grid stopped gaining: beta 0.25 at m1 = 1 kg (Re 44) came out
+    1.7 m for 0.6 m, reported converged."""
+    from swimmer_sim.physics import _collocation
+
+    solve = _collocation.solve_orbits
+
+    def collocation_fails(*args):
+        solve(*args)
+        args[-1][:, :3] = 0.0
+        args[-1][:, 3] = _collocation.STATUS_NO_NEWTON
+
+    monkeypatch.setattr(_collocation, "solve_orbits", collocation_fails)
+    groups = {key: rows for key, rows in by_fluid(reference_rows("accuracy")).items()
+              if key[0] == fluid}
+    assert sum(len(rows) for rows in groups.values()) >= 9
+    for rows in groups.values():
+        model, gait = batch_of(rows)
+        orbit = periodic_orbit(model, gait)
+        for row, net, v0 in zip(rows, orbit.net_displacement_per_cycle, orbit.v0,
+                                strict=True):
+            ref = row["net_displacement_per_cycle"]
+            bound = contract(ref, row["amplitude"]) + 2 * row["reference_spread"]
+            assert abs(net - ref) <= bound, (row, abs(net - ref) / bound)
+            assert v0 == pytest.approx(row["v0"], rel=1e-7, abs=1e-11 * row["amplitude"])
+
+
 def kinked_low_reynolds_rows():
     """Frozen power laws with beta < 1 at Re < 0.5 (the accuracy grid and the random sample):
     the orbit on the infinite-slope kink."""

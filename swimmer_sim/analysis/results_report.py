@@ -128,7 +128,7 @@ and period only through M A^(1-beta) T^(beta-2) / mu1, so another period only sl
 curves along the mass axis). Carreau-Yasuda: the {s.fluid} preset of Table 1
 (lambda = {s.lam:g} s) at periods {', '.join(f'{k:g}' for k in s.period_multiples)} lambda.
 Net displacements are per cycle on the periodic orbit (`periodic_orbit`: collocation of the
-whole cycle, Newton shooting for power laws with beta < 1 at small Re; relative tolerance
+whole cycle, Newton shooting where collocation does not converge; relative tolerance
 {s.rtol:g}); positive means towards body 1 (+x). |net| <= {s.zero_tol:g} m
 counts as no motion. Effective Reynolds number Re = M / (c_eff T), c_eff the drag slope at the
 bodies' mean stroke speeds (`swimmer_sim.physics.reynolds`).

@@ -1130,6 +1130,6 @@ def shoot_orbits(kind, dp, mu1, mu2, m1, m2, period, amplitude, ratio, stiff, rt
     for i in range(period.size):
         v0, net, slope, its, ok = periodic(
             kind, dp[i], mu1[i], mu2[i], m1[i], m2[i], period[i], amplitude[i], ratio[i],
-            rtol, stiff[i], vfloor[i], sfloor[i], 0.0, 50)
+            rtol, stiff[i], vfloor[i], sfloor[i], 0.0, 100)
         out[i, 0], out[i, 1], out[i, 2] = v0, net, slope
         out[i, 3], out[i, 4] = STATUS_OK if ok else STATUS_NO_SHOOTING, its

@@ -362,43 +362,81 @@ def integrate(kind, dp, mu1, mu2, m1, m2, mode, duration, amplitude, ratio, p0, 
 
 @njit(cache=True)
 def periodic(kind, dp, mu1, mu2, m1, m2, period, amplitude, ratio, rtol, stiff, vfloor,
-             xfloor, v_guess, max_iter):
-    """Newton shooting on the cycle map; returns (v0, net, slope, iterations, converged).
+             xfloor, v_guess, max_cycles):
+    """Newton shooting on the cycle map; returns (v0, net, slope, cycles, converged).
 
     Adaptive cycles bring v0 to the level where the cycle map's residual is rounding and
-    step-selection noise; a few more Newton steps on the last adaptive step grid, frozen, then
-    solve the (now smooth) discrete fixed-point equation to rounding, so the noise is not
-    amplified by 1 / (1 - P') when transients decay slowly (large mass).
+    step-selection noise; then the step grid of the last adaptive cycle is frozen, and the
+    (now continuous) discrete fixed-point equation is solved to rounding, so the noise is not
+    amplified by 1 / (1 - P') when transients decay slowly (large mass). The residual
+    g(v) = P(v) - v decreases (P' < 1), so that root is bracketed: Newton's step where it
+    gains, the bracket's secant or midpoint where it does not (on a frozen grid a stage near a
+    power law's infinite-slope kink makes P only piecewise smooth; measured: Newton alone
+    cycled between two points at beta 0.25, Re 44). A fixed point found on a grid chosen by
+    a cycle that started away from it is not accepted: the grid is chosen again on a cycle
+    from there (measured: a grid chosen on the second cycle from rest, far off, gave the net
+    2e-3 relative off at beta 0.25, Re 44, reported converged).
     """
     tol = 1e-3 * rtol * vfloor
     v0 = v_guess
     grid = np.empty(0)
+    grid_start = math.nan
     previous = math.inf
-    best = math.inf
-    for it in range(1, max_iter + 1):
+    regrid = False
+    lo, hi, g_lo, g_hi = -math.inf, math.inf, 0.0, 0.0
+    for cycle in range(1, max_cycles + 1):
+        adaptive = grid.size == 0
         v1, x1, dv1, dx1, _, _, table = integrate(
             kind, dp, mu1, mu2, m1, m2, MODE_GAIT, period, amplitude, ratio, 0.0, 1.0, v0, 0.0,
-            rtol, vfloor, xfloor, amplitude, stiff, True, grid.size == 0, grid)
+            rtol, vfloor, xfloor, amplitude, stiff, True, adaptive, grid)
         residual = v1 - v0
         correction = -residual / (dv1 - 1.0)
         if not math.isfinite(correction):
             break
-        if abs(correction) <= tol:
-            # Add back the last correction's first-order effect on the displacement.
-            return v0 + correction, x1 + dx1 * correction, dv1, it, True
-        if grid.size == 0:
+        if adaptive:
+            if abs(correction) <= tol:
+                # Add back the last correction's first-order effect on the displacement.
+                return v0 + correction, x1 + dx1 * correction, dv1, cycle, True
             noise = 10.0 * (rtol * vfloor + 16 * _EPS * abs(v0))
-            if it > 1 and (abs(residual) <= noise or abs(correction) >= 0.5 * previous):
-                # At the noise level of the adaptive steps, or no longer gaining (Newton
-                # converges quadratically on a smooth map, so that is the step-selection noise,
-                # which can exceed rtol where the cycle ends on a power law's kink): freeze the
-                # step grid of this cycle, which started close to the fixed point.
+            if regrid or (cycle > 1 and (abs(residual) <= noise
+                                         or abs(correction) >= 0.5 * previous)):
+                # At the noise level of the adaptive steps, or no longer gaining (that is the
+                # step-selection noise, which can exceed rtol where the cycle ends on a power
+                # law's kink): freeze this cycle's step grid.
                 grid = table[:, 0].copy()
-        else:
-            # On the frozen grid the map is smooth: stop once Newton stops gaining.
-            if abs(correction) >= 0.5 * best:
-                return v0 + correction, x1 + dx1 * correction, dv1, it, True
-            best = abs(correction)
+                grid_start = v0
+                regrid = False
+                lo, hi = -math.inf, math.inf
+                previous = math.inf
+        if grid.size > 0:
+            if residual > 0.0:
+                lo, g_lo = v0, residual
+            else:
+                hi, g_hi = v0, residual
+            # A cycle's rounding (~1e3 steps), amplified in the fixed point by 1 / (1 - P').
+            rounding = 1e3 * _EPS * (abs(v0) + vfloor) / max(1.0 - dv1, _EPS)
+            step_tol = max(tol, rounding)
+            if abs(correction) <= step_tol or hi - lo <= step_tol:
+                if residual == 0.0 or abs(correction) <= step_tol:
+                    v_star, net = v0 + correction, x1 + dx1 * correction
+                else:
+                    v_star, net = v0, x1
+                if abs(v_star - grid_start) <= 1e-6 * (abs(v_star) + vfloor):
+                    return v_star, net, dv1, cycle, True
+                # The grid was chosen on a cycle away from this fixed point: choose again.
+                grid = np.empty(0)
+                regrid = True
+                v0 = v_star
+                continue
+            target = v0 + correction
+            bracketed = math.isfinite(lo) and math.isfinite(hi)
+            if bracketed and (not lo < target < hi or abs(correction) >= 0.5 * previous):
+                target = lo - g_lo * (hi - lo) / (g_hi - g_lo)
+                if not lo < target < hi or abs(target - v0) >= 0.5 * previous:
+                    target = 0.5 * (lo + hi)
+            previous = abs(target - v0)
+            v0 = target
+            continue
         previous = abs(correction)
         v0 += correction
-    return v0, math.nan, math.nan, max_iter, False
+    return v0, math.nan, math.nan, max_cycles, False

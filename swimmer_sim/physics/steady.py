@@ -45,10 +45,10 @@ KINK_REYNOLDS = 0.5
 #: it against shooting at rtol 1e-13).
 KINK_REYNOLDS_MILD = 0.15
 #: Tolerance of the shooting fallback, for an orbit collocation does not resolve (its own,
-#: SDIRK local-error scale), per unit of ``rtol``: at the default rtol, 1e-10, the loosest that
-#: kept the accuracy claim where it solved the orbits now collocated ``kinked`` (measured
-#: against the frozen reference: 0.05 of it; 1e-9 gives 0.6).
-SHOOTING_RTOL_PER_RTOL = 0.1
+#: SDIRK local-error scale), per unit of ``rtol``: 1e-11 at the default rtol. Measured with the
+#: shooting forced on every orbit of the frozen accuracy grid (2026-12-22): within 0.41 of the
+#: accuracy claim; a tenth of rtol missed it by up to 3.2x (synovial_ha, Re 125).
+SHOOTING_RTOL_PER_RTOL = 0.01
 
 
 def integrate_cycles(model: Inchworm, gait: ReciprocalGait, n_cycles: int, v0=0.0, *,

@@ -207,11 +207,11 @@ def test_a_wild_first_guess_gives_the_orbit_not_another_solution(beta, m1):
 @pytest.mark.parametrize("fluid", ["power", "synovial_ha"])
 def test_the_shooting_fallback_alone_finds_the_frozen_orbits_within_the_claim(monkeypatch,
                                                                              fluid):
-    """Collocation made to fail everywhere: shooting must still give every orbit of the
-    accuracy grid (here the power laws, and the fluid where a tenth of rtol missed the claim by
-    most, 3.2x). It froze its step grid on the second cycle from rest, far from the orbit, and
-    stopped where Newton on that grid stopped gaining: beta 0.25 at m1 = 1 kg (Re 44) came out
-    1.7 m for 0.6 m, reported converged."""
+    """Collocation made to fail everywhere: shooting must still give every frozen orbit of the
+    accuracy grid and the random sample (here the power laws, and the fluid where a looser
+    shooting tolerance missed the claim by most, 5.8x at Re 62). It froze its step grid on the
+    second cycle from rest, far from the orbit, and stopped where Newton on that grid stopped
+    gaining: beta 0.25 at m1 = 1 kg (Re 44) came out 1.7 m for 0.6 m, reported converged."""
     from swimmer_sim.physics import _collocation
 
     solve = _collocation.solve_orbits
@@ -222,13 +222,13 @@ def test_the_shooting_fallback_alone_finds_the_frozen_orbits_within_the_claim(mo
         args[-1][:, 3] = _collocation.STATUS_NO_NEWTON
 
     monkeypatch.setattr(_collocation, "solve_orbits", collocation_fails)
-    groups = {key: rows for key, rows in by_fluid(reference_rows("accuracy")).items()
-              if key[0] == fluid}
-    assert sum(len(rows) for rows in groups.values()) >= 9
-    for rows in groups.values():
-        model, gait = batch_of(rows)
+    rows = [row for section in ("accuracy", "mixed") for row in reference_rows(section)
+            if row["fluid"] == fluid]
+    assert len(rows) >= 30
+    for group in by_fluid(rows).values():
+        model, gait = batch_of(group)
         orbit = periodic_orbit(model, gait)
-        for row, net, v0 in zip(rows, orbit.net_displacement_per_cycle, orbit.v0,
+        for row, net, v0 in zip(group, orbit.net_displacement_per_cycle, orbit.v0,
                                 strict=True):
             ref = row["net_displacement_per_cycle"]
             bound = contract(ref, row["amplitude"]) + 2 * row["reference_spread"]

@@ -45,10 +45,14 @@ KINK_REYNOLDS = 0.5
 #: it against shooting at rtol 1e-13).
 KINK_REYNOLDS_MILD = 0.15
 #: Tolerance of the shooting fallback, for an orbit collocation does not resolve (its own,
-#: SDIRK local-error scale), per unit of ``rtol``: 1e-11 at the default rtol. Measured with the
-#: shooting forced on every orbit of the frozen accuracy grid (2026-12-22): within 0.41 of the
-#: accuracy claim; a tenth of rtol missed it by up to 3.2x (synovial_ha, Re 125).
-SHOOTING_RTOL_PER_RTOL = 0.01
+#: SDIRK local-error scale), per unit of ``rtol``: 1e-12 at the default rtol. Measured with the
+#: shooting forced on every frozen orbit with Re <= 1e5 (the accuracy grid, the benchmark grid,
+#: 200 random designs; 2026-12-22): within 0.64 of the accuracy claim; a hundredth of rtol
+#: missed it by 5.8x (synovial_ha, Re 62, where |net| is 0.1 % of v0 T), a tenth by 4.1x.
+SHOOTING_RTOL_PER_RTOL = 1e-3
+#: ... and its floor, the tolerance of the frozen reference (below it SDIRK cycles cost
+#: thousands of steps for nothing rounding lets through).
+SHOOTING_RTOL_FLOOR = 1e-13
 
 
 def integrate_cycles(model: Inchworm, gait: ReciprocalGait, n_cycles: int, v0=0.0, *,
@@ -171,7 +175,7 @@ def periodic_orbit(model: Inchworm, gait: ReciprocalGait, *, rtol=DEFAULT_RTOL,
         _collocation.shoot_orbits(
             kind, dp[rest], setup[rest, 0], setup[rest, 1], setup[rest, 2], setup[rest, 3],
             period[rest], amp[rest], ratio[rest], out[rest, 5] < 1.0,
-            SHOOTING_RTOL_PER_RTOL * rtol,
+            max(SHOOTING_RTOL_PER_RTOL * rtol, SHOOTING_RTOL_FLOOR),
             np.broadcast_to(vfloor, rest.shape).astype(float),
             np.broadcast_to(sfloor, rest.shape).astype(float), part)
         out[rest, :5] = part

@@ -210,7 +210,7 @@ def _kink_treatment(kind: int, dp: np.ndarray) -> np.ndarray:
     if dp.shape[0] == 1 or (dp == dp[0]).all():
         return np.broadcast_to(_kink_of_law(kind, tuple(dp[0].tolist())), (dp.shape[0], 2))
     laws, inverse = np.unique(dp, axis=0, return_inverse=True)
-    table = np.array([_collocation.kink_substitution(kind, law) for law in laws]).reshape(-1, 2)
+    table = np.array([_kink_of_law(kind, tuple(law.tolist())) for law in laws]).reshape(-1, 2)
     return table[np.asarray(inverse).reshape(-1)]
 
 

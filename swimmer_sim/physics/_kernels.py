@@ -105,9 +105,15 @@ def solve_increasing(kind, dp, mu1, mu2, l1, l2, rdot, base, shifted, coef, lowe
     The unknown is the departure w from a reference velocity ``base``, so that w keeps its own
     relative precision (the rounding of base + w enters only through F). With coef = 0 the
     zero-Re balance -F(base + w) = 0 is solved instead. Converged to 4 ulps of w plus ``wtol``.
+
+    Next to a body's zero velocity a power law with beta < 1 has a slope that is (nearly)
+    infinite, so Newton's step there is (nearly) zero wherever the root is: the root a step
+    predicts is taken only once G changes sign just beyond it. (A guess clipped to a bracket
+    end, which is such a zero, returned that end for a root 0.3 m/s away.)
     """
     w = min(max(guess, lower), upper)
     lo, hi = lower, upper
+    kinked = kind == POWER and dp[0] < 1.0
     for _ in range(200):
         force, slope = force_slope(kind, dp, mu1, mu2, l1, l2, base + w, rdot)
         if coef == 0.0:
@@ -123,7 +129,26 @@ def solve_increasing(kind, dp, mu1, mu2, l1, l2, rdot, base, shifted, coef, lowe
         xtol = 4.0 * _EPS * abs(w) + wtol
         step = g / dg
         if abs(step) <= xtol:
-            return min(max(w - step, lo), hi)
+            root = min(max(w - step, lo), hi)
+            # (a kink closer than the step allows for: beta |u| <= |step| there)
+            near = 4.0 * (abs(step) + xtol) + 8.0 * _EPS * abs(base)
+            if not kinked or min(abs(base + w + l1 * rdot), abs(base + w - l2 * rdot)) > near:
+                return root
+            probe = min(max(root - math.copysign(xtol, g), lo), hi)
+            force = force_slope(kind, dp, mu1, mu2, l1, l2, base + probe, rdot)[0]
+            g_probe = -force if coef == 0.0 else probe - shifted - coef * force
+            if g_probe == 0.0:
+                return probe
+            if (g_probe > 0.0) != (g > 0.0):
+                return root
+            if g_probe < 0.0:
+                lo = probe
+            else:
+                hi = probe
+            w = 0.5 * (lo + hi)
+            if hi - lo <= xtol:
+                return w
+            continue
         newton = w - step
         if lo < newton < hi:
             w = newton

@@ -290,7 +290,18 @@ def _residual(vref, v, force, mag, weight, n_pieces, a, total, res):
     return worst
 
 
-@njit(cache=True)
+#: Largest elimination multiplier the lockstep solve of :func:`_newton_step` accepts for a
+#: piece (else that piece is solved again with partial pivoting). Its matrices
+#: diag(sigma) + A diag(1 - sigma), sigma in [0, 1] (the drag slope is never positive), need no
+#: pivoting: measured over 40000 random sigma (uniform, 0 or 1, within 1e-12 of 0 or 1), the
+#: multipliers stay below 3, the growth below 1.3, and the error within 3 ulps times the
+#: condition number.
+_MAX_MULTIPLIER = 4.0
+
+
+# (error_model numpy: a division by a zero pivot gives inf, which flags the piece, where
+# Python's check for it would keep the loops over pieces from vectorising)
+@njit(cache=True, error_model="numpy")
 def _newton_step(slope, res, weight, n_pieces, a, total, step, work_x, work_z, dforce,
                  force_x, force_z):
     """The Newton correction of all collocation values (cyclic affine recursion), and in
@@ -300,40 +311,94 @@ def _newton_step(slope, res, weight, n_pieces, a, total, step, work_x, work_z, d
     Columns are scaled by sigma = 1 / (1 + w |F_v| / M), so that a large or infinite drag
     slope pins its value instead of overflowing. Returns the discrete cycle-map slope (the
     product of the pieces' end-value sensitivities).
+
+    The pieces' s x s systems are eliminated in lockstep, without pivoting, in arrays with the
+    piece index last: the loops over pieces are unit-stride and vectorise (the solves were a
+    third of the time of a slow orbit). A piece whose multipliers exceed
+    :data:`_MAX_MULTIPLIER` (none in that sampling) is solved again with partial pivoting.
     """
     s = slope.shape[1]
-    m = np.empty((s, s))
-    x = np.empty(s)
-    z = np.empty(s)
-    sigma = np.empty(s)
-    ds = np.empty(s)
-    for k in range(n_pieces):
-        for j in range(s):
+    # (padded to whole vector loops: LLVM's run 16 pieces at a time, the rest one by one)
+    n = -(-n_pieces // 16) * 16
+    # the augmented systems [m | x | z], piece index last
+    g = np.empty((s, s + 2, n))
+    sigma = np.empty((s, n))
+    ds = np.empty((s, n))
+    f = np.empty(n)
+    growth = np.zeros(n)
+    for j in range(s):
+        sig, dsj, xj, zj = sigma[j], ds[j], g[j, s], g[j, s + 1]
+        for k in range(n_pieces):
             w = weight[k, j]
             d = slope[k, j] / total
+            sk = 1.0 / (1.0 + w * abs(d))
+            dk = -w * (d * sk)
+            if math.isinf(d):
+                sk, dk = 0.0, -w * (-1.0 / w)
             if w == 0.0:
-                sigma[j], ds[j] = 1.0, 0.0
-            elif math.isinf(d):
-                sigma[j], ds[j] = 0.0, -1.0 / w
-            else:
-                sigma[j] = 1.0 / (1.0 + w * abs(d))
-                ds[j] = d * sigma[j]
+                sk, dk = 1.0, 0.0
+            sig[k], dsj[k] = sk, dk
+            xj[k] = -res[k, j]
+            zj[k] = 1.0
+        # (lanes past the last piece solve the identity)
+        for k in range(n_pieces, n):
+            sig[k], dsj[k], xj[k], zj[k] = 1.0, 0.0, 0.0, 1.0
+    for i in range(s):
         for j in range(s):
-            ds[j] *= -weight[k, j]
-        for i in range(s):
-            for j in range(s):
-                m[i, j] = a[i, j] * ds[j]
-            m[i, i] += sigma[i]
-            x[i] = -res[k, i]
-            z[i] = 1.0
-        _solve_small(m, x, z, s)
-        for j in range(s):
-            work_x[k, j] = sigma[j] * x[j]
-            work_z[k, j] = sigma[j] * z[j]
+            aij = a[i, j]
+            row = g[i, j]
+            dsj = ds[j]
+            for k in range(n):
+                row[k] = aij * dsj[k]
+        row = g[i, i]
+        sig = sigma[i]
+        for k in range(n):
+            row[k] += sig[k]
+    # (the loops over pieces run on 1-d rows: the form LLVM vectorises)
+    for col in range(s):
+        pivot = g[col, col]
+        for r in range(col + 1, s):
+            below = g[r, col]
+            for k in range(n):
+                fk = below[k] / pivot[k]
+                f[k] = fk
+                growth[k] = max(growth[k], abs(fk))
+            for cc in range(col + 1, s + 2):
+                row = g[r, cc]
+                upper = g[col, cc]
+                for k in range(n):
+                    row[k] -= f[k] * upper[k]
+    for r in range(s - 1, -1, -1):
+        xr, zr = g[r, s], g[r, s + 1]
+        for cc in range(r + 1, s):
+            coef, xc, zc = g[r, cc], g[cc, s], g[cc, s + 1]
+            for k in range(n):
+                xr[k] -= coef[k] * xc[k]
+                zr[k] -= coef[k] * zc[k]
+        diag = g[r, r]
+        for k in range(n):
+            xr[k] /= diag[k]
+            zr[k] /= diag[k]
+    for k in range(n_pieces):
+        if not growth[k] <= _MAX_MULTIPLIER:
+            mk = np.empty((s, s))
+            for i in range(s):
+                for j in range(s):
+                    mk[i, j] = a[i, j] * ds[j, k]
+                mk[i, i] += sigma[i, k]
+                g[i, s, k] = -res[k, i]
+                g[i, s + 1, k] = 1.0
+            _solve_small(mk, g[:, s, k], g[:, s + 1, k], s)
+    for j in range(s):
+        sig, xj, zj = sigma[j], g[j, s], g[j, s + 1]
+        for k in range(n_pieces):
+            work_x[k, j] = sig[k] * xj[k]
+            work_z[k, j] = sig[k] * zj[k]
             # w F_v dv / M is -(1 - sigma) times the scaled unknown
-            f = -(1.0 - sigma[j]) * total / weight[k, j] if weight[k, j] != 0.0 else 0.0
-            force_x[k, j] = f * x[j]
-            force_z[k, j] = f * z[j]
+            w = weight[k, j]
+            fj = -(1.0 - sig[k]) * total / w if w != 0.0 else 0.0
+            force_x[k, j] = fj * xj[k]
+            force_z[k, j] = fj * zj[k]
     # d_{k+1} = a_k + b_k d_k around the cycle; d_0 = d_K.
     alpha = 0.0
     beta = 1.0

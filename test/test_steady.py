@@ -236,6 +236,33 @@ def test_the_shooting_fallback_alone_finds_the_frozen_orbits_within_the_claim(mo
             assert v0 == pytest.approx(row["v0"], rel=1e-7, abs=1e-11 * row["amplitude"])
 
 
+@pytest.mark.parametrize("beta,log2_m1", [(0.25, -6.5), (0.25, -29 / 6), (0.3, -5.0),
+                                           (0.4, -3.0)])
+def test_where_one_kink_treatment_fails_the_other_collocates_the_orbit(monkeypatch, beta,
+                                                                      log2_m1):
+    """Re 0.49 (beta 0.25, kinked: Newton does not converge) and Re 1.2 to 3.5 (with breakpoints
+    at the crossings: nor there) went to shooting, 20 to 40 times the cost; the other treatment
+    converges. Against shooting alone at rtol 1e-11."""
+    from swimmer_sim.physics import _collocation
+
+    model, gait = Inchworm(PowerLaw(beta), m1=2.0**log2_m1), ReciprocalGait(1.0)
+    solve = _collocation.solve_orbits
+
+    def collocation_fails(*args):
+        solve(*args)
+        args[-1][:, 3] = _collocation.STATUS_NO_NEWTON
+
+    def no_shooting(*args):
+        raise AssertionError("went to shooting")
+
+    monkeypatch.setattr(_collocation, "solve_orbits", collocation_fails)
+    shot = float(periodic_orbit(model, gait, rtol=1e-11).net_displacement_per_cycle)
+    monkeypatch.setattr(_collocation, "solve_orbits", solve)
+    monkeypatch.setattr(_collocation, "shoot_orbits", no_shooting)
+    net = float(periodic_orbit(model, gait).net_displacement_per_cycle)
+    assert abs(net - shot) <= contract(shot, 1.0)
+
+
 def kinked_low_reynolds_rows():
     """Frozen power laws with beta < 1 at Re < 0.5 (the accuracy grid and the random sample):
     the orbit on the infinite-slope kink."""

@@ -1154,7 +1154,8 @@ def solve_orbits(kind, dp, setup, has_guess, rtol, kink_reynolds, kink_reynolds_
     ``kink_reynolds_mild``, are solved ``kinked`` (:func:`solve_orbit`: Newton's stiff
     values follow the drag, no breakpoints at the body-velocity zeros; always from the zero-Re
     motion: from a first guess far off, Newton's method there was seen to settle on values
-    of 1e20 m/s)."""
+    of 1e20 m/s). Where a power law with beta < 1 is not resolved so, the other treatment is
+    tried before the caller's shooting."""
     for i in range(setup.shape[0]):
         row = setup[i]
         re = reynolds_number(kind, dp[i], row[0], row[1], row[2], row[3], row[4], row[5])
@@ -1176,6 +1177,18 @@ def solve_orbits(kind, dp, setup, has_guess, rtol, kink_reynolds, kink_reynolds_
                 re * row[4], re < 1.0, row[7], False, rtol, XFLOOR * row[5], q_kink, row[9],
                 kinked, _C, _A, _POINTS, _BARY, _TO_LEGENDRE, _GX, _GW, _TO_GAUSS, n_initial,
                 max_newton, max_passes, work, mesh, ints, diag)
+            its += more
+        if status != STATUS_OK and kind == POWER and dp[i, 0] < 1.0:
+            # Near where one treatment of the kink stops converging the other still may
+            # (measured: beta 0.25 at Re 0.49, not kinked, at Re 0.03 and 1.5 kinked).
+            other = not kinked
+            q_other = 0.0 if other else row[8]
+            v0, net, slope, status, _, more, _ = solve_orbit(
+                kind, dp[i], row[0], row[1], row[2], row[3], row[4], row[5], row[6],
+                re * row[4], re < 1.0, row[7], False, rtol, XFLOOR * row[5], q_other, row[9],
+                other, _C, _A, _POINTS, _BARY,
+                _TO_LEGENDRE, _GX, _GW, _TO_GAUSS, n_initial, max_newton, max_passes, work,
+                mesh, ints, diag)
             its += more
         out[i, 0], out[i, 1], out[i, 2] = v0, net, slope
         out[i, 3], out[i, 4] = status, its

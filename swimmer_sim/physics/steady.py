@@ -145,8 +145,9 @@ def periodic_orbit(model: Inchworm, gait: ReciprocalGait, *, rtol=DEFAULT_RTOL,
     body's zero velocity, where the drag's slope is infinite, with the orbit nearly at rest
     there; they are collocated without breakpoints at those zeros, and where the drag is stiff
     Newton's step moves the drag, not the velocity (:func:`._collocation.solve_orbit`,
-    ``kinked``). An orbit the collocation does not resolve is found by Newton shooting on the
-    SDIRK cycle map instead (each stage a bracketed scalar root).
+    ``kinked``); where one treatment does not converge, the other is tried. An orbit the
+    collocation does not resolve is found by Newton shooting on the SDIRK cycle map instead
+    (each stage a bracketed scalar root; tens of ms an orbit).
     """
     if not 0 < rtol < 1:
         raise ValueError(f"rtol must be in (0, 1), got {rtol}")

@@ -107,6 +107,27 @@ class FleetRun:
                 for name, goal in goals.items())
         self.wait(done, timeout, f"fleet_status {mode} for goals {goals}")
 
+    def wait_recorded_mode(self, mode, timeout):
+        """Until the recorder's flushed chunks hold a ``/fleet_status`` saying ``mode``. The
+        recorder gets the status on its own subscription: stopping the nodes as soon as this
+        node has seen it once left a bag without it (1 run of 5)."""
+        from swimmer_sim.recording.reader import open_bag
+
+        next_read = [0.0]
+
+        def recorded():
+            if time.monotonic() < next_read[0] or not any(self.bag.glob("*.mcap")):
+                return False
+            next_read[0] = time.monotonic() + 0.25           # (a scan of the whole file)
+            try:
+                with open_bag(self.bag) as bag:
+                    return any(m.message.message == mode
+                               for m in bag.messages(["/fleet_status"]))
+            except (OSError, ValueError, KeyError):          # a chunk being written
+                return False
+
+        self.wait(recorded, timeout, f"a recorded /fleet_status saying {mode}")
+
     def send_goals(self, goals: dict, timeout=20.0):
         """Publish each swimmer's goal on its topic once fleet_steer_node and the recorder
         are matched at the DDS level (a message before the match would be lost)."""
@@ -201,6 +222,7 @@ def steer_to_file_goals(fleet_run, fleet, rtf, timeout):
         run.start(rtf)
         run.wait_mode("holding", goals, timeout)
         holding = run.status[-1]
+        run.wait_recorded_mode("holding", 20.0)
         run.stop()
         traj, cycles, commands, status, frames = read_bag(run)
     except BaseException:

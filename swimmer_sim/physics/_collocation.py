@@ -59,6 +59,17 @@ XFLOOR = 1e-3
 #: Below this Re a Carreau-Yasuda orbit's body-velocity zeros get no breakpoint: the cycle map
 #: amplifies what a piece misses there only by 1 / (1 - P') ~ Re.
 CROSSING_REYNOLDS = 10.0
+#: How much more of the Legendre check a smooth piece (plain, no body-velocity zero at its
+#: points, in an orbit not solved ``kinked``) is allowed than the velocity tolerance. Its
+#: interior error, O(h^(s+1)), which that check measures, reaches the net displacement only at
+#: the order of the mesh points, 2s - 1: the net is the Radau collocation of x' = v along
+#: with the orbit. But it is an estimate, not a bound: measured 2026-12-22 over the 514 frozen
+#: orbits (the accuracy, benchmark, map and random sets), 30 leaves the worst error (0.43 of
+#: the claim) and the change when rtol is tightened 100x (0.78 of it) as they were, 100 took
+#: one orbit (synovial, Re 0.40) from 0.001 to 0.54 of the claim, and 1000 applied to every
+#: piece, kinks included, missed the claim 29x at beta 0.25. 30 costs up to 22 % less at the
+#: benchmark's large masses (synovial, m1 = 2 kg: 0.24 to 0.19 ms an orbit).
+SMOOTH_ALLOWANCE = 30.0
 #: Largest number of pieces of one orbit.
 MAX_PIECES = 2048
 #: Piece kinds: an ordinary piece, one that ends at a zero of a body velocity (t* at its
@@ -138,7 +149,10 @@ def kink_substitution(kind: int, dp) -> tuple[float, float]:
     |t - t*|^beta is a polynomial in the piece variable), else ceil(2 / beta); odd-integer
     exponents are polynomials (no special piece). Carreau-Yasuda: the term |u|^a u, p = 1 + a,
     only C^2 or smoother for a >= 1 but amplified by the cycle map at large Re, gets an
-    aligned breakpoint (q = 1) unless a is an even integer (analytic) or p > 4.
+    aligned breakpoint (q = 1) unless a is an even integer (analytic). (Without one, refinement
+    alone costs 1.3x to 1.9x less for a >= 3.5, but a piece across the crossing can pass both
+    checks by chance: measured 2026-12-22, synovial at Re 198, its quadrature check came out
+    0 and the net 2.3 claims off.)
     """
     if kind == POWER:
         beta = float(dp[0])
@@ -965,6 +979,8 @@ def solve_orbit(kind, dp, mu1, mu2, m1, m2, period, amplitude, ratio, tau, stiff
             # (what rounding of the values alone leaves in those coefficients is no error)
             top = max(0.0, top - 16.0 * s * _EPS * biggest)
             allowed = vtol * max(1.0, period / (64.0 * h))
+            if not kinked and kinds[k] == PLAIN and not _crosses(k, start, v, vref, rd, l1, l2):
+                allowed *= SMOOTH_ALLOWANCE
             excess = top / allowed
             qexcess = math.inf
             if excess <= 1.0 and checked[k] <= 0.5:

@@ -263,6 +263,28 @@ def test_where_one_kink_treatment_fails_the_other_collocates_the_orbit(monkeypat
     assert abs(net - shot) <= contract(shot, 1.0)
 
 
+@pytest.mark.parametrize("a", [3.5, 4.775, 7.0])
+def test_a_smooth_carreau_kink_is_resolved_without_a_breakpoint(monkeypatch, a):
+    """Where the Carreau-Yasuda term |u|^a u is C^4 or smoother (a > 3; synovial fluid), the
+    mesh gets no breakpoint at a body's zero velocity at 10 <= Re < 100, where the cycle map
+    amplifies what a piece misses there by ~Re: refinement alone must resolve it. Against the
+    aligned breakpoints (q = 1) such a law got before, at rtol 1e-12, Re 14 to 80. (The
+    frozen map orbit of synovial at Re 198 is the one that missed the claim, 2.3x, before a
+    piece across the crossing was held to the tolerance times 1 - P'.)"""
+    from swimmer_sim.physics import _collocation, steady
+
+    law = make_drag("synovial", a=a)
+    assert _collocation.kink_substitution(law.kind, law.parameter_array())[0] == 0.0
+    model = Inchworm(law, m1=2.0 ** np.array([3.5, 4.5, 5.5, 6.0]))
+    gait = ReciprocalGait(5.395)
+    orbit = periodic_orbit(model, gait)
+    assert (orbit.reynolds >= _collocation.CROSSING_REYNOLDS).all()
+    assert (orbit.reynolds < _collocation.SMOOTH_CROSSING_REYNOLDS).all()
+    monkeypatch.setattr(steady, "_kink_of_law", lambda kind, dp: (1.0, 1.0 + dp[3]))
+    aligned = periodic_orbit(model, gait, rtol=1e-12).net_displacement_per_cycle
+    assert np.all(np.abs(orbit.net_displacement_per_cycle - aligned) <= contract(aligned, 1.0))
+
+
 def kinked_low_reynolds_rows():
     """Frozen power laws with beta < 1 at Re < 0.5 (the accuracy grid and the random sample):
     the orbit on the infinite-slope kink."""

@@ -70,6 +70,11 @@ CROSSING_REYNOLDS = 10.0
 #: piece, kinks included, missed the claim 29x at beta 0.25. 30 costs up to 22 % less at the
 #: benchmark's large masses (synovial, m1 = 2 kg: 0.24 to 0.19 ms an orbit).
 SMOOTH_ALLOWANCE = 30.0
+#: Above this Re a Carreau-Yasuda term smoother than C^4 gets the aligned breakpoint too
+#: (:func:`kink_substitution`): measured 2026-12-22 without it, the net of synovial at Re 190
+#: moved by 1.9e-11 relative with the first guess (the mesh follows the Newton path), with it
+#: by less than 1e-12 there.
+SMOOTH_CROSSING_REYNOLDS = 100.0
 #: Largest number of pieces of one orbit.
 MAX_PIECES = 2048
 #: Piece kinds: an ordinary piece, one that ends at a zero of a body velocity (t* at its
@@ -149,10 +154,14 @@ def kink_substitution(kind: int, dp) -> tuple[float, float]:
     |t - t*|^beta is a polynomial in the piece variable), else ceil(2 / beta); odd-integer
     exponents are polynomials (no special piece). Carreau-Yasuda: the term |u|^a u, p = 1 + a,
     only C^2 or smoother for a >= 1 but amplified by the cycle map at large Re, gets an
-    aligned breakpoint (q = 1) unless a is an even integer (analytic). (Without one, refinement
-    alone costs 1.3x to 1.9x less for a >= 3.5, but a piece across the crossing can pass both
-    checks by chance: measured 2026-12-22, synovial at Re 198, its quadrature check came out
-    0 and the net 2.3 claims off.)
+    aligned breakpoint (q = 1) unless a is an even integer (analytic, (0, 0)) or p > 4
+    (q = 0: refinement alone resolves it, and a piece across a crossing is held to the
+    velocity tolerance times 1 - P', :func:`solve_orbit`; but above
+    :data:`SMOOTH_CROSSING_REYNOLDS` it gets the breakpoint too). Measured 2026-12-22 at Re 10
+    to 1300: synovial (a = 4.775) 1.4x to 1.9x cheaper so, within 0.18 of the claim on its 48
+    frozen orbits above Re 5; a = 1.5 and 2.5 cost about as much either way. Without the
+    1 - P' a piece across the crossing passed both checks by chance (synovial, Re 198: its
+    quadrature check came out 0, the net 2.3 claims off).
     """
     if kind == POWER:
         beta = float(dp[0])
@@ -166,7 +175,7 @@ def kink_substitution(kind: int, dp) -> tuple[float, float]:
         a = float(dp[3])
         if a == round(a) and round(a) % 2 == 0:
             return 0.0, 0.0
-        return 1.0, 1.0 + a
+        return (0.0 if 1.0 + a > 4.0 else 1.0), 1.0 + a
     return 0.0, 0.0
 
 
@@ -979,8 +988,14 @@ def solve_orbit(kind, dp, mu1, mu2, m1, m2, period, amplitude, ratio, tau, stiff
             # (what rounding of the values alone leaves in those coefficients is no error)
             top = max(0.0, top - 16.0 * s * _EPS * biggest)
             allowed = vtol * max(1.0, period / (64.0 * h))
-            if not kinked and kinds[k] == PLAIN and not _crosses(k, start, v, vref, rd, l1, l2):
-                allowed *= SMOOTH_ALLOWANCE
+            if not kinked and kinds[k] == PLAIN:
+                if not _crosses(k, start, v, vref, rd, l1, l2):
+                    allowed *= SMOOTH_ALLOWANCE
+                elif q_kink == 0.0 and kink_power > 0.0:
+                    # A non-smooth term across the piece, no breakpoint: both checks can miss
+                    # what the cycle map then amplifies by 1 / (1 - P') (see
+                    # kink_substitution)
+                    allowed *= closure
             excess = top / allowed
             qexcess = math.inf
             if excess <= 1.0 and checked[k] <= 0.5:
@@ -1179,6 +1194,8 @@ def solve_orbits(kind, dp, setup, has_guess, rtol, kink_reynolds, kink_reynolds_
         kinked = kind == POWER and dp[i, 0] < 1.0 and re < (
             kink_reynolds if dp[i, 0] < 0.5 else kink_reynolds_mild)
         q_kink = 0.0 if (kind == CARREAU and re < CROSSING_REYNOLDS) or kinked else row[8]
+        if kind == CARREAU and row[9] > 4.0 and re >= SMOOTH_CROSSING_REYNOLDS:
+            q_kink = 1.0
         guessed = has_guess and not kinked
         v0, net, slope, status, _, its, _ = solve_orbit(
             kind, dp[i], row[0], row[1], row[2], row[3], row[4], row[5], row[6], re * row[4],

@@ -1186,7 +1186,9 @@ def solve_orbits(kind, dp, setup, has_guess, rtol, kink_reynolds, kink_reynolds_
     values follow the drag, no breakpoints at the body-velocity zeros; always from the zero-Re
     motion: from a first guess far off, Newton's method there was seen to settle on values
     of 1e20 m/s). Where a power law with beta < 1 is not resolved so, the other treatment is
-    tried before the caller's shooting."""
+    tried before the caller's shooting. Carreau-Yasuda crossings get their breakpoints
+    (``q_kink``) only at Re >= :data:`CROSSING_REYNOLDS`, and a term smoother than C^4 only at
+    Re >= :data:`SMOOTH_CROSSING_REYNOLDS`."""
     for i in range(setup.shape[0]):
         row = setup[i]
         re = reynolds_number(kind, dp[i], row[0], row[1], row[2], row[3], row[4], row[5])

@@ -268,9 +268,10 @@ def test_a_smooth_carreau_kink_is_resolved_without_a_breakpoint(monkeypatch, a):
     """Where the Carreau-Yasuda term |u|^a u is C^4 or smoother (a > 3; synovial fluid), the
     mesh gets no breakpoint at a body's zero velocity at 10 <= Re < 100, where the cycle map
     amplifies what a piece misses there by ~Re: refinement alone must resolve it. Against the
-    aligned breakpoints (q = 1) such a law got before, at rtol 1e-12, Re 14 to 80. (The
-    frozen map orbit of synovial at Re 198 is the one that missed the claim, 2.3x, before a
-    piece across the crossing was held to the tolerance times 1 - P'.)"""
+    aligned breakpoints (q = 1) such a law got before, at rtol 1e-12, Re 14 to 80. (Above
+    Re 100 they keep the breakpoint: there a frozen map orbit, Re 198, missed the claim 2.3x
+    without one and without holding a piece across the crossing to the tolerance times
+    1 - P'.)"""
     from swimmer_sim.physics import _collocation, steady
 
     law = make_drag("synovial", a=a)

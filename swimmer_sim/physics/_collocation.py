@@ -73,7 +73,7 @@ SMOOTH_ALLOWANCE = 30.0
 #: Above this Re a Carreau-Yasuda term smoother than C^4 gets the aligned breakpoint too
 #: (:func:`kink_substitution`): measured 2026-12-22 without it, the net of synovial at Re 190
 #: moved by 1.9e-11 relative with the first guess (the mesh follows the Newton path), with it
-#: by less than 1e-12 there.
+#: by less than 1e-12 there (elsewhere by up to 7e-11 either way: docs/NUMERICS.md).
 SMOOTH_CROSSING_REYNOLDS = 100.0
 #: Largest number of pieces of one orbit.
 MAX_PIECES = 2048
@@ -160,8 +160,9 @@ def kink_substitution(kind: int, dp) -> tuple[float, float]:
     :data:`SMOOTH_CROSSING_REYNOLDS` it gets the breakpoint too). Measured 2026-12-22 at Re 10
     to 1300: synovial (a = 4.775) 1.4x to 1.9x cheaper so, within 0.18 of the claim on its 48
     frozen orbits above Re 5; a = 1.5 and 2.5 cost about as much either way. Without the
-    1 - P' a piece across the crossing passed both checks by chance (synovial, Re 198: its
-    quadrature check came out 0, the net 2.3 claims off).
+    1 - P' (and without the bound at Re 100) a piece across the crossing passed both checks by
+    chance (synovial, Re 198: its quadrature check came out 0, the net 2.3 claims off); below
+    Re 100 no frozen orbit needed it.
     """
     if kind == POWER:
         beta = float(dp[0])
@@ -994,7 +995,7 @@ def solve_orbit(kind, dp, mu1, mu2, m1, m2, period, amplitude, ratio, tau, stiff
                 elif q_kink == 0.0 and kink_power > 0.0:
                     # A non-smooth term across the piece, no breakpoint: both checks can miss
                     # what the cycle map then amplifies by 1 / (1 - P') (see
-                    # kink_substitution)
+                    # kink_substitution; it also saves a pass: synovial at 8 kg 0.20 to 0.17 ms)
                     allowed *= closure
             excess = top / allowed
             qexcess = math.inf

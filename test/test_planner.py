@@ -339,6 +339,22 @@ def test_late_commands_do_not_lock_out_the_fast_band(synovial):
     assert planner.mode == "holding" and abs(x_end(record) + 0.5) <= 0.03
 
 
+def test_late_commands_and_a_distrusted_model_still_probe_the_fast_band(synovial):
+    """The same with the model distrusted (CI, under load: a glide measured from a stop that
+    landed late disagreed with it): the probes for the way back, all in the long-cycle range,
+    used up the direction's probe budget, so that when the short cycles were allowed again no
+    probe was left and the goal was declared unreachable."""
+    _, table = synovial
+    planner = FleetPlanner(table)
+    plant = synovial_plant()
+    planner.model_trusted = False
+    planner._min_period = 1.0 / 0.1
+    record = run(planner, plant, [(0.0, -0.5)], 900.0, until=lambda p: p.mode == "holding")
+    log = " ".join(e.text for e in planner.drain_log())
+    assert "using the higher frequencies again" in log
+    assert planner.mode == "holding" and abs(x_end(record) + 0.5) <= 0.03, (planner.mode, log)
+
+
 # ---------------------------------------------------------------------------------- fleets
 def fleet_planner(name, tolerance=FLEET_TOLERANCE):
     fleet, maps = fleet_maps(name)

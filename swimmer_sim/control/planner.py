@@ -969,6 +969,8 @@ class FleetPlanner:
                        f"{'swimmer' if self.n == 1 else 'fleet'} {self._towards(direction, d)}"
                        ": using the higher frequencies again (commands may land late)")
             self._min_period = 0.0
+            # the probes spent so far could only try the long cycles: a fresh budget for all
+            self._probes_by_dir.clear()
             self._evaluate_at_rest()
             return
         self._declare_unreachable(d, missing, inside)

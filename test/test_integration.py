@@ -449,8 +449,10 @@ def test_frequency_switch_across_flip_reverses_within_two_cycles(swimmer, valida
         cycles = cycle_table(bag)
         traj = com_trajectory(bag)
     assert list(timeline["frequency"]) == [fast]
-    before = cycles[cycles["start"] < t_command]
-    after = cycles[cycles["start"] >= t_command]
+    # (a pause that lands on a boundary sample has begun the next slow cycle already: CI,
+    # paused at t = 80 s, the command took effect at 85 s, as sim_node logged)
+    before = cycles[cycles["start"] <= t_command]
+    after = cycles[cycles["start"] > t_command]
     assert before.size >= 3 and after.size >= 4
     np.testing.assert_allclose(before["period"], 1.0 / slow, rtol=1e-12)
     np.testing.assert_allclose(after["period"], 1.0 / fast, rtol=1e-12)

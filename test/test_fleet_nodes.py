@@ -204,18 +204,20 @@ def assert_reached(run, traj, goals):
         assert abs(v) < 1e-2, (name, v)
 
 
-def assert_lockstep(cycles, names):
-    """Every swimmer's cycles: the same starts and periods (they switched together)."""
+def assert_lockstep(cycles, names, *, switched):
+    """Every swimmer's cycles: the same starts and periods (they switched together); with
+    ``switched``, at two periods at least (for goals that no one frequency's steps reach)."""
     reference = cycles[names[0]]
     assert reference.size > 0
     for name in names[1:]:
         assert cycles[name].size == reference.size
         np.testing.assert_array_equal(cycles[name]["start"], reference["start"])
         np.testing.assert_array_equal(cycles[name]["period"], reference["period"])
-    assert len(set(reference["period"].tolist())) >= 2        # the frequency did change
+    if switched:
+        assert len(set(reference["period"].tolist())) >= 2
 
 
-def steer_to_file_goals(fleet_run, fleet, rtf, timeout):
+def steer_to_file_goals(fleet_run, fleet, rtf, timeout, switched):
     run = fleet_run(fleet)
     goals = {s.name: s.goal for s in run.fleet.swimmers}
     try:
@@ -225,19 +227,19 @@ def steer_to_file_goals(fleet_run, fleet, rtf, timeout):
         run.wait_recorded_mode("holding", 20.0)
         run.stop()
         traj, cycles, commands, status, frames = read_bag(run)
+        values = run.values(holding)
+        for name in goals:
+            assert abs(float(values[f"{name}.distance_to_goal"])) <= TOLERANCE
+        assert values["commanded_frequency"] == "0"
+        assert_reached(run, traj, goals)
+        assert_lockstep(cycles, run.fleet.names, switched=switched)
+        assert commands and commands[-1][1] == 0.0 and any(f > 0 for _, f in commands)
+        assert any(s.message == "holding" for _, s in status)
+        for name in goals:
+            assert frames[name] == {f"{name}/odom>{name}/base_link"}
     except BaseException:
         print(run.report(), file=sys.stdout)
         raise
-    values = run.values(holding)
-    for name in goals:
-        assert abs(float(values[f"{name}.distance_to_goal"])) <= TOLERANCE
-    assert values["commanded_frequency"] == "0"
-    assert_reached(run, traj, goals)
-    assert_lockstep(cycles, run.fleet.names)
-    assert commands and commands[-1][1] == 0.0 and any(f > 0 for _, f in commands)
-    assert any(s.message == "holding" for _, s in status)
-    for name in goals:
-        assert frames[name] == {f"{name}/odom>{name}/base_link"}
     print(f"\n{fleet}: " + ", ".join(f"{n} at {traj[n]['x'][-1]:+.4f} m (goal {g:+.2f})"
                                      for n, g in goals.items())
           + f"; {len(commands)} commands, {cycles[run.fleet.names[0]].size} cycles")
@@ -245,13 +247,16 @@ def steer_to_file_goals(fleet_run, fleet, rtf, timeout):
 
 
 def test_pair_to_goals_of_opposite_sign(fleet_run):
-    run, _ = steer_to_file_goals(fleet_run, "pair", rtf=20.0, timeout=90.0)
+    # no one frequency's cycles (first, steady, glide) end within the tolerance of both goals
+    # (the closest, 55 at 0.356 Hz, misses by 0.060 m): the frequency must change
+    run, _ = steer_to_file_goals(fleet_run, "pair", rtf=20.0, timeout=90.0, switched=True)
     assert run.fleet.goals[0] > 0 > run.fleet.goals[1]
     assert "controllable" in run.log("fleet_steer_node")
 
 
 def test_trio_to_three_goals(fleet_run):
-    run, _ = steer_to_file_goals(fleet_run, "trio", rtf=10.0, timeout=90.0)
+    # 7 cycles at 0.424 Hz end within 0.015 m of all three goals: one frequency may do
+    run, _ = steer_to_file_goals(fleet_run, "trio", rtf=10.0, timeout=90.0, switched=False)
     assert len(set(run.fleet.goals)) == 3
 
 
@@ -274,24 +279,26 @@ def test_uncontrollable_fleet_unreachable_then_reached_inside_its_cone(fleet_run
         run.wait_mode("holding", inside, 60.0)
         run.stop()
         traj, cycles, commands, status, _ = read_bag(run)
+        values = run.values(unreachable)
+        assert unreachable.level == b"\x02"
+        assert "outside the positive cone" in values["reason"] and "(+0.707, +0.707)" in values[
+            "reason"]
+        assert "NOT controllable" in run.log("fleet_steer_node")
+        # the bag: the unreachable status, and not a single frequency command before the goals
+        # inside the cone were sent
+        first_unreachable = min(t for t, s in status if s.message == "unreachable")
+        assert first_unreachable < sent_at
+        assert commands and all(t > sent_at for t, _ in commands), commands[:3]
+        for name in inside:                   # at rest at x = 0 until the first cycle
+            before = traj[name]["x"][traj[name]["t"] < cycles[name]["start"][0]]
+            assert before.size and np.all(before == 0.0)
+        assert_reached(run, traj, inside)
+        # every step of this fleet is on the goals' line: one frequency can do it (CI: six
+        # cycles at 0.2346 Hz, where a quiet run takes three and two at 0.1678 Hz)
+        assert_lockstep(cycles, run.fleet.names, switched=False)
     except BaseException:
         print(run.report(), file=sys.stdout)
         raise
-    values = run.values(unreachable)
-    assert unreachable.level == b"\x02"
-    assert "outside the positive cone" in values["reason"] and "(+0.707, +0.707)" in values[
-        "reason"]
-    assert "NOT controllable" in run.log("fleet_steer_node")
-    # the bag: the unreachable status, and not a single frequency command before the goals
-    # inside the cone were sent
-    first_unreachable = min(t for t, s in status if s.message == "unreachable")
-    assert first_unreachable < sent_at
-    assert commands and all(t > sent_at for t, _ in commands), commands[:3]
-    for name in inside:                   # at rest at x = 0 until the first cycle
-        before = traj[name]["x"][traj[name]["t"] < cycles[name]["start"][0]]
-        assert before.size and np.all(before == 0.0)
-    assert_reached(run, traj, inside)
-    assert_lockstep(cycles, run.fleet.names)
 
 
 @pytest.mark.parametrize("node", ["fleet_sim_node", "fleet_steer_node"])

@@ -258,19 +258,26 @@ def _text(message) -> str:
     return message() if callable(message) else message
 
 
-def recorded_counts(bag_dir) -> dict[str, int]:
-    """Messages per topic in the flushed chunks of a bag being written ({} before the first
-    chunk; the project's reader scans an unfinished file)."""
+def read_live_bag(bag_dir, read, default):
+    """``read(bag)`` of the flushed chunks of a bag being written (the project's reader scans
+    an unfinished file); ``default`` before its first chunk or while one is being written."""
     from swimmer_sim.recording.reader import open_bag
 
     bag_dir = Path(bag_dir)
     if not any(bag_dir.glob("*.mcap")):
-        return {}
+        return default
     try:
         with open_bag(bag_dir) as bag:
-            return {name: topic.message_count for name, topic in bag.topics.items()}
-    except (OSError, ValueError):        # a chunk being written
-        return {}
+            return read(bag)
+    except (OSError, ValueError, KeyError):        # a chunk being written
+        return default
+
+
+def recorded_counts(bag_dir) -> dict[str, int]:
+    """Messages per topic in the flushed chunks of a bag being written ({} before the first
+    chunk)."""
+    return read_live_bag(bag_dir, lambda bag: {name: topic.message_count
+                                               for name, topic in bag.topics.items()}, {})
 
 
 def wait_bag_recorded(bag_dir, messages: dict[str, int], timeout, procs=()):

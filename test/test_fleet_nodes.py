@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import START_TIMEOUT, wait_for
+from conftest import START_TIMEOUT, read_live_bag, wait_for
 
 from swimmer_sim import supervisor as sv
 
@@ -111,20 +111,14 @@ class FleetRun:
         """Until the recorder's flushed chunks hold a ``/fleet_status`` saying ``mode``. The
         recorder gets the status on its own subscription: stopping the nodes as soon as this
         node has seen it once left a bag without it (1 run of 5)."""
-        from swimmer_sim.recording.reader import open_bag
-
         next_read = [0.0]
 
         def recorded():
-            if time.monotonic() < next_read[0] or not any(self.bag.glob("*.mcap")):
+            if time.monotonic() < next_read[0]:
                 return False
             next_read[0] = time.monotonic() + 0.25           # (a scan of the whole file)
-            try:
-                with open_bag(self.bag) as bag:
-                    return any(m.message.message == mode
-                               for m in bag.messages(["/fleet_status"]))
-            except (OSError, ValueError, KeyError):          # a chunk being written
-                return False
+            return read_live_bag(self.bag, lambda bag: any(
+                m.message.message == mode for m in bag.messages(["/fleet_status"])), False)
 
         self.wait(recorded, timeout, f"a recorded /fleet_status saying {mode}")
 

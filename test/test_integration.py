@@ -32,7 +32,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import RecorderStatus, wait_for
+from conftest import RecorderStatus, read_live_bag, wait_for
 
 from swimmer_sim import supervisor as sv
 
@@ -196,17 +196,9 @@ class SwimmerRun:
 
     def wait_for_bag(self, predicate, timeout, message):
         """Until ``predicate(bag)`` holds for the recorder's flushed chunks (a live file)."""
-        from swimmer_sim.recording.reader import open_bag
-
         def check():
             self.sup.check()
-            if not any(self.bag.glob("*.mcap")):
-                return False
-            try:
-                with open_bag(self.bag) as bag:
-                    return predicate(bag)
-            except (OSError, ValueError):
-                return False
+            return read_live_bag(self.bag, predicate, False)
 
         wait_for(check, timeout, spin=self.spin, interval=0.1, message=message)
 

@@ -32,7 +32,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import RecorderStatus, read_live_bag, wait_for
+from conftest import RecorderStatus, read_live_bag, recorded_counts, wait_for
 
 from swimmer_sim import supervisor as sv
 
@@ -184,15 +184,7 @@ class SwimmerRun:
                   f"{n} cycle messages")
 
     def recorded_counts(self) -> dict[str, int]:
-        from swimmer_sim.recording.reader import open_bag
-
-        if not any(self.bag.glob("*.mcap")):
-            return {}
-        try:
-            with open_bag(self.bag) as bag:
-                return {name: t.message_count for name, t in bag.topics.items()}
-        except (OSError, ValueError):
-            return {}
+        return recorded_counts(self.bag)
 
     def wait_for_bag(self, predicate, timeout, message):
         """Until ``predicate(bag)`` holds for the recorder's flushed chunks (a live file)."""

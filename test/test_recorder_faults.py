@@ -16,7 +16,7 @@ import time
 
 import pytest
 import yaml
-from conftest import BIN, wait_for_nodes
+from conftest import BIN, read_live_bag, wait_for_nodes
 from test_recorder_node import NS, log_text, start_recorder, stop_recorder, wait_matched
 
 from swimmer_sim.recording.metadata import lost_counts, lost_key
@@ -48,11 +48,7 @@ def recorded_values(bag_dir) -> list[int]:
 
 def live_custom_data(bag_dir) -> dict[str, str]:
     """custom_data as the file being written holds it (its MCAP metadata records)."""
-    try:
-        with open_bag(bag_dir) as bag:
-            return dict(bag.metadata.custom_data)
-    except (OSError, ValueError):        # a record being written
-        return {}
+    return read_live_bag(bag_dir, lambda bag: dict(bag.metadata.custom_data), {})
 
 
 @pytest.mark.parametrize("reliability, stop", [("reliable", signal.SIGINT),

@@ -178,6 +178,10 @@ def test_tightening_the_tolerance_100x_changes_net_by_less_than_the_claim(sectio
 @pytest.mark.parametrize("fluid,beta,m1,period", [
     ("synovial", None, 2.0**-8, 5.395), ("synovial", None, 1.0, 0.2), ("power", 2.0, 2.0**-4, 1.0),
     ("power", 0.5, 1.0, 1.0), ("blood_tapered", None, 2.0**-12, 3.313),
+    # where the error estimates counted rounding in the departures from where Newton started,
+    # and the meshes parted at a piece estimated at 0.99 of its allowance (up to 1.7e-9 off)
+    ("synovial", None, 2.0**-4, 0.11158839925077492), ("synovial", None, 1.0, 0.334048498),
+    ("synovial", None, 64.0, 0.05395),
 ])
 def test_result_does_not_depend_on_the_first_guess(fluid, beta, m1, period):
     model = Inchworm(make_drag(fluid, beta), m1=m1)

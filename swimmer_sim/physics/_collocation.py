@@ -770,8 +770,9 @@ def solve_orbit(kind, dp, mu1, mu2, m1, m2, period, amplitude, ratio, tau, stiff
     dforce, fx, fz = work[15], work[16], work[17]
     vals = np.empty(s + 1)
     _layout(tb, kinds, qs, n, c, period, amplitude, ratio, weight, rd)
-    # The unknowns are departures from vref (the uniform motion at large Re): where the
-    # cycle map amplifies rounding by 1 / (1 - P') ~ Re, they keep their own precision.
+    # The unknowns are departures from vref (the uniform motion at large Re, then the orbit's
+    # mean velocity after every pass): where the cycle map amplifies rounding by
+    # 1 / (1 - P') ~ Re, they keep their own precision.
     vref = 0.0
     if has_guess:
         vref = v_guess
@@ -935,6 +936,16 @@ def solve_orbit(kind, dp, mu1, mu2, m1, m2, period, amplitude, ratio, tau, stiff
             for i in range(s):
                 net += b[i] * weight[k, i] * v[k, i]
         net += vref * period
+        # Departures from the orbit's mean velocity: what the estimates below count as the
+        # values' rounding (16 s eps times the largest departure) then follows from the orbit,
+        # not from where Newton started. It moved a piece's estimate by up to a quarter of its
+        # allowance (synovial, Re 87), and the meshes of different first guesses parted at a
+        # piece estimated at 0.99 of it.
+        shift = net / period - vref
+        vref += shift
+        for k in range(n):
+            for i in range(s):
+                v[k, i] -= shift
         closure = 1.0 - beta if 0.0 < beta < 1.0 else 1.0
         vtol = rtol * (abs(net) + xfloor) / period
         min_width = 1e-13 * period

@@ -270,21 +270,20 @@ def test_where_one_kink_treatment_fails_the_other_collocates_the_orbit(monkeypat
 @pytest.mark.parametrize("a", [3.5, 4.775, 7.0])
 def test_a_smooth_carreau_kink_is_resolved_without_a_breakpoint(monkeypatch, a):
     """Where the Carreau-Yasuda term |u|^a u is C^4 or smoother (a > 3; synovial fluid), the
-    mesh gets no breakpoint at a body's zero velocity at 10 <= Re < 100, where the cycle map
+    mesh gets no breakpoint at a body's zero velocity at Re >= 10 either, where the cycle map
     amplifies what a piece misses there by ~Re: refinement alone must resolve it. Against the
-    aligned breakpoints (q = 1) such a law got before, at rtol 1e-12, Re 14 to 80. (Above
-    Re 100 they keep the breakpoint: there a frozen map orbit, Re 198, missed the claim 2.3x
-    without one and without holding a piece across the crossing to the tolerance times
-    1 - P'.)"""
+    aligned breakpoints (q = 1) such a law got before, at rtol 1e-12, Re 14 to 1e4. (A frozen
+    map orbit, Re 198, missed the claim 2.3x without holding a piece across the crossing to
+    the tolerance times 1 - P'.)"""
     from swimmer_sim.physics import _collocation, steady
 
     law = make_drag("synovial", a=a)
     assert _collocation.kink_substitution(law.kind, law.parameter_array())[0] == 0.0
-    model = Inchworm(law, m1=2.0 ** np.array([3.5, 4.5, 5.5, 6.0]))
+    model = Inchworm(law, m1=2.0 ** np.array([3.5, 4.5, 5.5, 6.0, 8.0, 10.0, 13.0]))
     gait = ReciprocalGait(5.395)
     orbit = periodic_orbit(model, gait)
     assert (orbit.reynolds >= _collocation.CROSSING_REYNOLDS).all()
-    assert (orbit.reynolds < _collocation.SMOOTH_CROSSING_REYNOLDS).all()
+    assert orbit.reynolds.max() > 1e3
     monkeypatch.setattr(steady, "_kink_of_law", lambda kind, dp: (1.0, 1.0 + dp[3]))
     aligned = periodic_orbit(model, gait, rtol=1e-12).net_displacement_per_cycle
     assert np.all(np.abs(orbit.net_displacement_per_cycle - aligned) <= contract(aligned, 1.0))

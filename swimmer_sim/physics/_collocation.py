@@ -70,11 +70,6 @@ CROSSING_REYNOLDS = 10.0
 #: piece, kinks included, missed the claim 29x at beta 0.25. 30 costs up to 22 % less at the
 #: benchmark's large masses (synovial, m1 = 2 kg: 0.24 to 0.19 ms an orbit).
 SMOOTH_ALLOWANCE = 30.0
-#: Above this Re a Carreau-Yasuda term smoother than C^4 gets the aligned breakpoint too
-#: (:func:`kink_substitution`): measured 2026-12-22 without it, the net of synovial at Re 190
-#: moved by 1.9e-11 relative with the first guess (the mesh follows the Newton path), with it
-#: by less than 1e-12 there (elsewhere by up to 7e-11 either way: docs/NUMERICS.md).
-SMOOTH_CROSSING_REYNOLDS = 100.0
 #: Largest number of pieces of one orbit.
 MAX_PIECES = 2048
 #: Piece kinds: an ordinary piece, one that ends at a zero of a body velocity (t* at its
@@ -156,13 +151,12 @@ def kink_substitution(kind: int, dp) -> tuple[float, float]:
     only C^2 or smoother for a >= 1 but amplified by the cycle map at large Re, gets an
     aligned breakpoint (q = 1) unless a is an even integer (analytic, (0, 0)) or p > 4
     (q = 0: refinement alone resolves it, and a piece across a crossing is held to the
-    velocity tolerance times 1 - P', :func:`solve_orbit`; but above
-    :data:`SMOOTH_CROSSING_REYNOLDS` it gets the breakpoint too). Measured 2026-12-22 at Re 10
-    to 1300: synovial (a = 4.775) 1.4x to 1.9x cheaper so, within 0.18 of the claim on its 48
-    frozen orbits above Re 5; a = 1.5 and 2.5 cost about as much either way. Without the
-    1 - P' (and without the bound at Re 100) a piece across the crossing passed both checks by
-    chance (synovial, Re 198: its quadrature check came out 0, the net 2.3 claims off); below
-    Re 100 no frozen orbit needed it.
+    velocity tolerance times 1 - P', :func:`solve_orbit`). Measured 2026-12-22: synovial
+    (a = 4.775) 1.4x to 1.9x cheaper so at Re 10 to 100 and 1.7x above (195 random designs at
+    Re 100 to 4e5), within 0.18 of the claim on its frozen orbits above Re 10 and 0.14 on the
+    random ones; a = 1.5 and 2.5 cost about as much either way. Without the 1 - P' a piece
+    across the crossing passed both checks by chance (synovial, Re 198: its quadrature check
+    came out 0, the net 2.3 claims off).
     """
     if kind == POWER:
         beta = float(dp[0])
@@ -1199,8 +1193,8 @@ def solve_orbits(kind, dp, setup, has_guess, rtol, kink_reynolds, kink_reynolds_
     motion: from a first guess far off, Newton's method there was seen to settle on values
     of 1e20 m/s). Where a power law with beta < 1 is not resolved so, the other treatment is
     tried before the caller's shooting. Carreau-Yasuda crossings get their breakpoints
-    (``q_kink``) only at Re >= :data:`CROSSING_REYNOLDS`, and a term smoother than C^4 only at
-    Re >= :data:`SMOOTH_CROSSING_REYNOLDS`."""
+    (``q_kink``) only at Re >= :data:`CROSSING_REYNOLDS`, and a term smoother than C^4 none
+    (:func:`kink_substitution`)."""
     for i in range(setup.shape[0]):
         row = setup[i]
         re = reynolds_number(kind, dp[i], row[0], row[1], row[2], row[3], row[4], row[5])
@@ -1208,8 +1202,6 @@ def solve_orbits(kind, dp, setup, has_guess, rtol, kink_reynolds, kink_reynolds_
         kinked = kind == POWER and dp[i, 0] < 1.0 and re < (
             kink_reynolds if dp[i, 0] < 0.5 else kink_reynolds_mild)
         q_kink = 0.0 if (kind == CARREAU and re < CROSSING_REYNOLDS) or kinked else row[8]
-        if kind == CARREAU and row[9] > 4.0 and re >= SMOOTH_CROSSING_REYNOLDS:
-            q_kink = 1.0
         guessed = has_guess and not kinked
         v0, net, slope, status, _, its, _ = solve_orbit(
             kind, dp[i], row[0], row[1], row[2], row[3], row[4], row[5], row[6], re * row[4],

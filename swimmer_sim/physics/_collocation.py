@@ -934,12 +934,16 @@ def solve_orbit(kind, dp, mu1, mu2, m1, m2, period, amplitude, ratio, tau, stiff
         # values' rounding (16 s eps times the largest departure) then follows from the orbit,
         # not from where Newton started. It moved a piece's estimate by up to a quarter of its
         # allowance (synovial, Re 87), and the meshes of different first guesses parted at a
-        # piece estimated at 0.99 of it.
-        shift = net / period - vref
-        vref += shift
-        for k in range(n):
-            for i in range(s):
-                v[k, i] -= shift
+        # piece estimated at 0.99 of it. (Not ``kinked``: those start from the zero-Re motion
+        # whatever the guess, and keep vref = 0, where a value at a body's zero velocity is
+        # exactly that velocity: off it by vref's rounding, the |u|^beta drag there moves so
+        # far that the orbit took 6x the evaluations, power 0.25 at Re 0.29.)
+        if not kinked:
+            shift = net / period - vref
+            vref += shift
+            for k in range(n):
+                for i in range(s):
+                    v[k, i] -= shift
         closure = 1.0 - beta if 0.0 < beta < 1.0 else 1.0
         vtol = rtol * (abs(net) + xfloor) / period
         min_width = 1e-13 * period

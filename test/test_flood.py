@@ -81,10 +81,13 @@ def test_command_flood(rclpy_context, start_node, ros_env, tmp_path, recorder_st
     try:
         status.wait_matched({f"{namespace}/odom": 1, f"{namespace}/steer_status": 1},
                             START_TIMEOUT, procs)
-        warm_until = time.monotonic() + BEFORE_SECONDS
-        wait_for_nodes(procs, lambda: time.monotonic() >= warm_until, BEFORE_SECONDS + 1.0,
+        # a warm-up: sim_node catching up with real time after its start (seen: 300 to 360
+        # samples per wall second over the first 3 s), then the rate before the flood
+        warm_until = time.monotonic() + 2.0 * BEFORE_SECONDS
+        wait_for_nodes(procs, lambda: time.monotonic() >= warm_until, 2.0 * BEFORE_SECONDS + 1.0,
                        spin=spin, message="the warm-up")
         rss_before = {p.name: rss_bytes(p.pid) for p in procs}
+        launched = time.monotonic()
         flood = subprocess.Popen([sys.executable, str(FLOOD), namespace, str(FLOOD_SECONDS),
                                   str(FLOOD_RATE)], env=ros_env, stdout=subprocess.PIPE,
                                  stderr=subprocess.STDOUT, text=True)
@@ -125,7 +128,10 @@ def test_command_flood(rclpy_context, start_node, ros_env, tmp_path, recorder_st
         (wall0, sim0), (wall1, sim1) = inside[0], inside[-1]
         return PUBLISH_RATE * (sim1 - sim0) / (wall1 - wall0)
 
-    before = rate(start - BEFORE_SECONDS, start)
+    # the end of the warm-up: the flood's own start (imports, rclpy, discovery by every node)
+    # precedes its first message, and in the seconds before that sim_node was seen at 179 Hz
+    # (CI)
+    before = rate(launched - BEFORE_SECONDS, launched)
     during = rate(start + 1.0, end - 0.5)
     growth = {name: rss_after[name] / rss_before[name] - 1.0 for name in rss_before}
     refusals = steer_output.count("refused goal inf m")

@@ -177,10 +177,16 @@ def kink_substitution(kind: int, dp) -> tuple[float, float]:
 @njit(cache=True)
 def _phi(kind, q, tau):
     """Time fraction of the piece at piece variable tau, and its derivative d/dtau."""
+    # (q = 2, beta = 1/2's, by products: pow was a tenth of such an orbit's cost, in the
+    # layouts and transfers of the pieces at its crossings)
     if kind == FROM_KINK:
+        if q == 2.0:
+            return tau * tau, 2.0 * tau
         return tau**q, q * tau ** (q - 1.0) if tau > 0.0 else (1.0 if q == 1.0 else 0.0)
     if kind == TO_KINK:
         r = 1.0 - tau
+        if q == 2.0:
+            return 1.0 - r * r, 2.0 * r
         return 1.0 - r**q, q * r ** (q - 1.0) if r > 0.0 else (1.0 if q == 1.0 else 0.0)
     return tau, 1.0
 
@@ -190,9 +196,9 @@ def _phi_inverse(kind, q, x):
     """Piece variable tau of the time fraction x in [0, 1]."""
     x = min(max(x, 0.0), 1.0)
     if kind == FROM_KINK:
-        return x ** (1.0 / q)
+        return math.sqrt(x) if q == 2.0 else x ** (1.0 / q)
     if kind == TO_KINK:
-        return 1.0 - (1.0 - x) ** (1.0 / q)
+        return 1.0 - (math.sqrt(1.0 - x) if q == 2.0 else (1.0 - x) ** (1.0 / q))
     return x
 
 
@@ -336,8 +342,9 @@ def _newton_step(slope, res, weight, n_pieces, a, total, step, work_x, work_z, d
     :data:`_MAX_MULTIPLIER` (none in that sampling) is solved again with partial pivoting.
     """
     s = slope.shape[1]
-    # (padded to whole vector loops: LLVM's run 16 pieces at a time, the rest one by one)
-    n = -(-n_pieces // 16) * 16
+    # (padded to whole vectors of 8; to 16, LLVM's unrolled loop, idle lanes cost more than
+    # a scalar rest: measured 2026-12-25, 1 to 4 % an orbit at 18 to 23 pieces)
+    n = -(-n_pieces // 8) * 8
     # the augmented systems [m | x | z], piece index last
     g = np.empty((s, s + 2, n))
     sigma = np.empty((s, n))
@@ -764,9 +771,9 @@ def solve_orbit(kind, dp, mu1, mu2, m1, m2, period, amplitude, ratio, tau, stiff
     dforce, fx, fz = work[15], work[16], work[17]
     vals = np.empty(s + 1)
     _layout(tb, kinds, qs, n, c, period, amplitude, ratio, weight, rd)
-    # The unknowns are departures from vref (the uniform motion at large Re, then the orbit's
-    # mean velocity after every pass): where the cycle map amplifies rounding by
-    # 1 / (1 - P') ~ Re, they keep their own precision.
+    # The unknowns are departures from vref (the first guess, or the uniform motion at
+    # large Re, then the orbit's mean velocity after every pass): where the cycle map
+    # amplifies rounding by 1 / (1 - P') ~ Re, they keep their own precision.
     vref = 0.0
     if has_guess:
         vref = v_guess
@@ -776,7 +783,13 @@ def solve_orbit(kind, dp, mu1, mu2, m1, m2, period, amplitude, ratio, tau, stiff
             for i in range(s):
                 v[k, i] = zero_re(kind, dp, mu1, mu2, l1, l2, rd[k, i], 0.0)[0]
     else:
-        vref = _uniform_velocity(kind, dp, mu1, mu2, l1, l2, rd, weight, n, b)
+        # From rest both bodies stop at the stroke ends, where a power law with beta < 1
+        # has its infinite slope: there Newton from rest took 1 to 3 more iterations than
+        # from the uniform motion. Elsewhere it takes about one more, where the uniform
+        # motion costs six evaluations of the first mesh's drag (Carreau-Yasuda, Re 2 to 20:
+        # 20 % of an orbit; measured 2026-12-25, the frozen orbits' results unchanged).
+        if kind == POWER and dp[0] < 1.0:
+            vref = _uniform_velocity(kind, dp, mu1, mu2, l1, l2, rd, weight, n, b)
         v[:n] = 0.0
     # (Newton in the drag needs the true slope: an infinite one just pins the value)
     smear = 1e-6 * amplitude / period if kind == POWER and dp[0] < 1.0 and not kinked else 0.0

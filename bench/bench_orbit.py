@@ -7,7 +7,8 @@ the accuracy claim 1e-9 |net| + 1e-11 A (``err/claim``; below 1 meets it).
 
 1. Single orbits over m1 = 2^-12 .. 2^4 kg for power 0.5, power 2 (T = 1 s) and synovial fluid
    (T = lambda): the time per orbit within a batch call (the point solved 8 times in one call),
-   and per single call, each against the paper's method for that point: ``ratio``.
+   and per single call, each against the paper's method for that point: ``ratio``. Both sides
+   are the best of 5 runs, interleaved (the paper's where a run takes under 0.3 s).
 2. Throughput on 200 random designs (every fluid, mass, period, ratio): orbits per second on
    one core, batched by fluid, against the Newton-shooting SDIRK solver this project used
    before (its rtol 1e-11 default; it remains the fallback for any orbit collocation does not
@@ -93,11 +94,18 @@ def single_orbits(quick: bool):
         model, gait = model_of(row), gait_of(row)
         copies = model_of(row, m1=np.full(8, row["m1"]))
         net = float(periodic_orbit(model, gait).net_displacement_per_cycle)
-        in_batch = best_of(lambda c=copies, g=gait: periodic_orbit(c, g), 3) / 8
-        single = best_of(lambda m=model, g=gait: periodic_orbit(m, g), 3)
-        start = time.perf_counter()
-        paper = paper_method(model, gait)
-        paper_time = time.perf_counter() - start
+        # Interleaved, best of 5 on each side: this machine's speed was seen to change by 1.6x
+        # for seconds at a time, which timing one side after the other turned into ratios
+        # 1.7x apart at neighbouring points. (The paper's side where a run takes over 0.3 s is
+        # timed once: its ratio is in the thousands.)
+        in_batch = single = paper_time = np.inf
+        for attempt in range(5):
+            in_batch = min(in_batch, best_of(lambda c=copies, g=gait: periodic_orbit(c, g), 1) / 8)
+            single = min(single, best_of(lambda m=model, g=gait: periodic_orbit(m, g), 1))
+            if attempt == 0 or paper_time < 0.3:
+                start = time.perf_counter()
+                paper = paper_method(model, gait)
+                paper_time = min(paper_time, time.perf_counter() - start)
         ref = row["net_displacement_per_cycle"]
         err, paper_err = abs(net - ref) / claim(row), abs(paper - ref) / claim(row)
         ratio = paper_time / in_batch

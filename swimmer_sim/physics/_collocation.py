@@ -734,9 +734,10 @@ def solve_orbit(kind, dp, mu1, mu2, m1, m2, period, amplitude, ratio, tau, stiff
     Parameters: drag ``kind`` and parameters ``dp``; mu1, mu2 (N per unit eta); m1, m2 (kg);
     the gait's period (s), amplitude (m) and contraction ratio; the relaxation time ``tau`` (s)
     and whether the orbit is ``stiff`` (Re < 1: start from the zero-Re motion, grade the mesh
-    at the stroke starts), else start from the uniform motion, or from ``v_guess`` (m/s) with
-    ``has_guess``; ``rtol`` and ``xfloor`` (m): the target error of the net displacement is
-    about rtol (|net| + xfloor); ``q_kink`` and ``kink_power`` from
+    at the stroke starts), else start from rest (the uniform motion for a power law with
+    beta < 1), or from ``v_guess`` (m/s) with ``has_guess``; ``rtol`` and ``xfloor`` (m):
+    the target error of the net displacement is about rtol (|net| + xfloor); ``q_kink`` and
+    ``kink_power`` from
     :func:`kink_substitution`; ``kinked``: the stiff values of a Newton step follow the drag
     it predicts (:func:`_trial_values`; for power laws with beta < 1 at small Re); the tableau of
     :func:`radau_tableau`; ``n_initial`` pieces per stroke to start with; iteration limits.
@@ -771,8 +772,8 @@ def solve_orbit(kind, dp, mu1, mu2, m1, m2, period, amplitude, ratio, tau, stiff
     dforce, fx, fz = work[15], work[16], work[17]
     vals = np.empty(s + 1)
     _layout(tb, kinds, qs, n, c, period, amplitude, ratio, weight, rd)
-    # The unknowns are departures from vref (the first guess, or the uniform motion at
-    # large Re, then the orbit's mean velocity after every pass): where the cycle map
+    # The unknowns are departures from vref (the first guess, the uniform motion or rest at
+    # first, then the orbit's mean velocity after every pass): where the cycle map
     # amplifies rounding by 1 / (1 - P') ~ Re, they keep their own precision.
     vref = 0.0
     if has_guess:

@@ -127,10 +127,11 @@ def periodic_orbit(model: Inchworm, gait: ReciprocalGait, *, rtol=DEFAULT_RTOL,
         tight reference of ``test/data/orbit_reference.json`` to ``1e-9 |net| + 1e-11 A`` and
         changes by less than that when rtol is tightened 100x (``test/test_steady.py``).
     v0_guess : COM velocity (m/s) to start the collocation's Newton method from (a uniform
-        motion); None starts from the zero-Re motion where Re < 1, else from the uniform
-        motion whose cycle-mean drag vanishes. The result does not depend on it beyond 1e-12
-        relative. Shooting (see Notes) always starts from rest: its adaptive steps, and so its
-        orbit to within the integration error, would depend on where it started.
+        motion); None starts from the zero-Re motion where Re < 1, else from rest (power laws
+        with beta < 1: from the uniform motion whose cycle-mean drag vanishes). The result
+        does not depend on it beyond 1e-12 relative. Shooting (see Notes) always starts from
+        rest: its adaptive steps, and so its orbit to within the integration error, would
+        depend on where it started.
     on_failure : ``"raise"`` (a RuntimeError naming the first point that did not converge) or
         ``"nan"`` (NaN results there, with :attr:`PeriodicOrbit.status` saying so; one bad
         point of a sweep loses nothing else).

@@ -175,6 +175,24 @@ def test_tightening_the_tolerance_100x_changes_net_by_less_than_the_claim(sectio
         assert not bad.any(), (f"{fluid} {beta}: {np.abs(default - tight)[bad]} > {bound[bad]}")
 
 
+@pytest.mark.parametrize("beta,m1,period,mass_ratio,drag_ratio,contraction_ratio", [
+    (0.25, 1012.0, 0.1376, 0.1095, 0.07529, 0.4967), (0.25, 368.6, 0.3518, 7.324, 0.07901, 0.1325),
+    (0.4, 394.3, 0.04992, 0.2363, 2.39, 1.421), (0.25, 620.2, 0.1941, 15.39, 3.363, 0.1018),
+])
+def test_tightening_100x_at_large_re_where_the_kink_pieces_set_the_error(
+        beta, m1, period, mass_ratio, drag_ratio, contraction_ratio):
+    """Random designs at Re 4e4 to 9e4 (within the claim's range) whose pieces at the
+    body-velocity zeros passed their checks at rtol 1e-9 with an end-value error the cycle map
+    amplifies by 1 / (1 - P') ~ 1e4: 606, 15, 11 and 3.7 times the claim off their rtol 1e-11
+    results, which agreed with shooting at rtol 1e-13."""
+    model = Inchworm(PowerLaw(beta), m1=m1, mass_ratio=mass_ratio, drag_ratio=drag_ratio)
+    gait = ReciprocalGait(period, 1.0, contraction_ratio)
+    default = periodic_orbit(model, gait)
+    assert 1e4 < float(default.reynolds) <= MAX_REYNOLDS
+    tight = float(periodic_orbit(model, gait, rtol=1e-11).net_displacement_per_cycle)
+    assert abs(float(default.net_displacement_per_cycle) - tight) <= contract(tight, 1.0)
+
+
 @pytest.mark.parametrize("fluid,beta,m1,period", [
     ("synovial", None, 2.0**-8, 5.395), ("synovial", None, 1.0, 0.2), ("power", 2.0, 2.0**-4, 1.0),
     ("power", 0.5, 1.0, 1.0), ("blood_tapered", None, 2.0**-12, 3.313),

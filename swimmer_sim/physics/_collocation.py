@@ -1012,6 +1012,13 @@ def solve_orbit(kind, dp, mu1, mu2, m1, m2, period, amplitude, ratio, tau, stiff
             # (what rounding of the values alone leaves in those coefficients is no error)
             top = max(0.0, top - 16.0 * s * _EPS * biggest)
             allowed = vtol * max(1.0, period / (64.0 * h))
+            if kinds[k] != PLAIN:
+                # A piece at a kink keeps only about KINK_ORDER: its end value is off by about
+                # its interior error, which the cycle map amplifies by 1 / (1 - P'). (Without
+                # this, beta 0.25 and 0.4 at Re 2e4 to 9e4 missed the claim by up to 606x at
+                # rtol 1e-9, and agreed with rtol 1e-10 .. 1e-12 and with shooting at 1e-13;
+                # 960 random power-law designs, 2026-12-25.)
+                allowed *= closure
             if not kinked and kinds[k] == PLAIN:
                 if not _crosses(k, start, v, vref, rd, l1, l2):
                     allowed *= SMOOTH_ALLOWANCE

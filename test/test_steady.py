@@ -175,6 +175,27 @@ def test_tightening_the_tolerance_100x_changes_net_by_less_than_the_claim(sectio
         assert not bad.any(), (f"{fluid} {beta}: {np.abs(default - tight)[bad]} > {bound[bad]}")
 
 
+@pytest.mark.slow
+@pytest.mark.parametrize("beta", [0.25, 0.4, 0.5, 0.75])
+def test_tightening_100x_on_random_designs_at_large_re(beta):
+    """Seeded random designs at Re 1e3 to 1e5, where the cycle map amplifies an end-value
+    error by 1 / (1 - P') ~ Re and the frozen sets have few power laws: the tightening part
+    of the claim, per design."""
+    rng = np.random.default_rng(round(100 * beta))
+    n = 40
+    model = Inchworm(PowerLaw(beta), m1=2.0 ** rng.uniform(6, 11, n),
+                     mass_ratio=10 ** rng.uniform(-1, 1.3, n),
+                     drag_ratio=10 ** rng.uniform(-1.3, 0.8, n))
+    gait = ReciprocalGait(10 ** rng.uniform(-1.5, -0.4, n), 1.0, 10 ** rng.uniform(-1, 0.5, n))
+    default = periodic_orbit(model, gait)
+    tight = periodic_orbit(model, gait, rtol=1e-11).net_displacement_per_cycle
+    within = (default.reynolds >= 1e3) & (default.reynolds <= MAX_REYNOLDS)
+    assert within.sum() >= 20
+    bad = within & (np.abs(default.net_displacement_per_cycle - tight) > contract(tight, 1.0))
+    assert not bad.any(), (default.reynolds[bad], np.abs(default.net_displacement_per_cycle
+                                                          - tight)[bad] / contract(tight, 1.0)[bad])
+
+
 @pytest.mark.parametrize("beta,m1,period,mass_ratio,drag_ratio,contraction_ratio", [
     (0.25, 1012.0, 0.1376, 0.1095, 0.07529, 0.4967), (0.25, 368.6, 0.3518, 7.324, 0.07901, 0.1325),
     (0.4, 394.3, 0.04992, 0.2363, 2.39, 1.421), (0.25, 620.2, 0.1941, 15.39, 3.363, 0.1018),

@@ -171,7 +171,7 @@ def run_live(args, out: Path, log_dir: Path) -> tuple[int, list]:
         # The recorder records the swimmer's topics and steer_node is connected: a goal sent
         # earlier could miss the bag, or steer_node's first command miss sim_node.
         wanted = ["/odom", "/cycle", "/drive_frequency", "/goal"]
-        if not session.wait_until(lambda: session.recorder_subscribed(wanted) and seq.ready(),
+        if not session.wait_until(lambda: session.sup.recorder_subscribed(wanted) and seq.ready(),
                                   30.0, "the nodes' connection"):
             session.status = 130 if session.stopping else 1
             return session.status, []

@@ -140,11 +140,6 @@ class DemoSession:
         finally:
             self.node.destroy_client(client)
 
-    def recorder_subscribed(self, topics, recorder: str = "recorder") -> bool:
-        """The recorder has subscribed to every one of ``topics`` (absolute names)."""
-        log = self.sup.get(recorder).log_text()
-        return all(f"subscribed to {t} " in log for t in topics)
-
     def run_until(self, done: Callable[[], bool], duration: float,
                   update: Callable[[], None] = lambda: None,
                   describe: Callable[[], str] = lambda: "") -> int:

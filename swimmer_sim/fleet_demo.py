@@ -273,7 +273,7 @@ def run_live(args, fleet, out: Path, log_dir: Path) -> int:
         # recorder records them, and every simulation topic, before the first command.
         wanted = [FIELD_TOPIC, "/fleet_status", "/fleet_markers", "/clock"] + [
             f"/{n}/{t}" for n in names for t in ("odom", "joint_states", "cycle")]
-        if not session.wait_until(lambda: session.recorder_subscribed(wanted)
+        if not session.wait_until(lambda: session.sup.recorder_subscribed(wanted)
                                   and monitor.connected(), 30.0,
                                   "the recorder's and this process's subscriptions"):
             session.status = 130 if session.stopping else 1

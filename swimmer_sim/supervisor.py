@@ -481,6 +481,12 @@ class Supervisor:
                 return proc
         raise KeyError(name)
 
+    def recorder_subscribed(self, topics, recorder: str = "recorder") -> bool:
+        """The recorder node ``recorder`` has subscribed to every one of ``topics`` (absolute
+        names): what it records from the start of a run that starts after this."""
+        log = self.get(recorder).log_text()
+        return all(f"subscribed to {t} " in log for t in topics)
+
     def check(self):
         """Raise :class:`NodeExitedError` if a node ended that we did not stop."""
         for proc in self.processes:

@@ -79,6 +79,13 @@ class FleetRun:
         spec = sv.fleet_sim_node(self.path, real_time_factor=rtf, publish_rate=publish_rate)
         spec.start_timeout = START_TIMEOUT
         self.sup.start(spec)
+        # Goals from the file start the steering at once: the recorder has to hold every
+        # swimmer's topics before, or the bag misses the first cycles of some (CI: one of a
+        # pair's, where the recorder discovered the swimmers' topics 3 s after the sim began;
+        # the sim holds still until the first drive frequency).
+        topics = [f"/{name}/{topic}" for name in self.fleet.names for topic in ("odom", "cycle")]
+        self.wait(lambda: self.sup.recorder_subscribed(topics), START_TIMEOUT,
+                  "the recorder to subscribe to every swimmer's odom and cycle")
         spec = sv.fleet_steer_node(self.path, goals=goals, tolerance=TOLERANCE)
         spec.start_timeout = FLEET_START
         self.sup.start(spec)

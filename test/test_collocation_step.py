@@ -1,4 +1,5 @@
-"""The collocation Newton step: the correction solves the linearised collocation equations."""
+"""The collocation kernels: the Newton correction solves the linearised collocation equations,
+and the orbit moves between meshes as the polynomials it is."""
 
 import numpy as np
 import pytest
@@ -40,3 +41,38 @@ def test_newton_step_solves_the_linearised_equations(n_pieces, positive_slopes):
     np.testing.assert_allclose(dforce[falling], (slope * step)[falling], rtol=1e-8,
                                atol=1e-12 * np.abs(slope * step).max())
     assert np.isfinite(slope_map)
+
+
+def mesh_points(tb, kinds, qs):
+    """Times (s) of every collocation point of a mesh."""
+    c = _collocation._C
+    times = np.empty((len(kinds), c.size))
+    for k in range(len(kinds)):
+        for i in range(c.size):
+            x = _collocation._phi(kinds[k], qs[k], c[i])[0]
+            times[k, i] = tb[k] + x * (tb[k + 1] - tb[k])
+    return times
+
+
+def test_transfer_carries_polynomials_between_meshes_exactly():
+    """A quintic in t is a polynomial of degree 10 = STAGES in the variable of every piece (t is
+    linear in it on a plain piece, quadratic on one at a kink with q = 2): moved onto a mesh
+    with other breakpoints, kinds and splits it is reproduced to rounding. (The first piece
+    starts at the last one's end, v(0) = v(T): the quintic takes one value at 0 and 1.)"""
+    plain, to_kink, from_kink = (_collocation.PLAIN, _collocation.TO_KINK,
+                                 _collocation.FROM_KINK)
+    poly = np.polynomial.Polynomial([0.3, -1.2, 2.0, 0.7, -2.5, 1.0])
+    tb = np.array([0.0, 0.15, 0.32, 0.5, 0.71, 1.0])
+    kinds = np.array([plain, to_kink, from_kink, to_kink, from_kink])
+    qs = np.array([1.0, 2.0, 2.0, 2.0, 2.0])
+    v = poly(mesh_points(tb, kinds, qs))
+    # the crossings moved, a piece split in three, a kink piece split at its kink's side
+    new_tb = np.array([0.0, 0.05, 0.1, 0.15, 0.3, 0.36, 0.5, 0.6, 0.69, 0.83, 1.0])
+    new_kinds = np.array([plain, plain, plain, to_kink, from_kink, plain, plain, to_kink,
+                          from_kink, plain])
+    new_qs = np.where(new_kinds == plain, 1.0, 2.0)
+    new_v = np.zeros((len(new_kinds), _collocation.STAGES))
+    _collocation._transfer(tb, kinds, qs, len(kinds), v, new_tb, new_kinds, new_qs,
+                           len(new_kinds), new_v, _collocation._C, _collocation._TO_LEGENDRE)
+    exact = poly(mesh_points(new_tb, new_kinds, new_qs))
+    assert np.abs(new_v - exact).max() <= 1e-13 * np.abs(exact).max()

@@ -107,10 +107,10 @@ _EPS = 2.220446049250313e-16
 
 
 def radau_tableau(s: int):
-    """Right Radau points ``c`` (c_s = 1), the Radau IIA matrix ``A``; for the s + 1 points
-    (0, c_1, .., c_s), their barycentric weights and the matrix taking values to Legendre
-    coefficients on [0, 1]; s + 2 Gauss-Legendre points and weights on [0, 1], and the matrix
-    taking the values at the s + 1 points to the polynomial's values at the Gauss points."""
+    """Right Radau points ``c`` (c_s = 1), the Radau IIA matrix ``A``; the matrix taking the
+    values at the s + 1 points (0, c_1, .., c_s) to Legendre coefficients on [0, 1]; s + 2
+    Gauss-Legendre points and weights on [0, 1], and the matrix taking those values to the
+    polynomial's values at the Gauss points."""
     x = roots_jacobi(s - 1, 1.0, 0.0)[0] if s > 1 else np.empty(0)
     c = np.concatenate([(x + 1.0) / 2.0, [1.0]])
     g, gw = np.polynomial.legendre.leggauss(s + 2)
@@ -125,8 +125,6 @@ def radau_tableau(s: int):
                     basis *= (tau - c[k]) / (c[j] - c[k])
             a[i, j] = c[i] * gw @ basis
     points = np.concatenate([[0.0], c])
-    bary = np.array([1.0 / np.prod([points[j] - points[k] for k in range(s + 1) if k != j])
-                     for j in range(s + 1)])
     vander = np.polynomial.legendre.legvander(2.0 * points - 1.0, s)
     to_legendre = np.linalg.inv(vander)
     gx, gw = np.polynomial.legendre.leggauss(s + 2)
@@ -137,7 +135,7 @@ def radau_tableau(s: int):
         for k in range(s + 1):
             if k != j:
                 to_gauss[:, j] *= (gx - points[k]) / (points[j] - points[k])
-    return c, a, points, bary, to_legendre, gx, gw, to_gauss
+    return c, a, to_legendre, gx, gw, to_gauss
 
 
 def kink_substitution(kind: int, dp) -> tuple[float, float]:
@@ -525,20 +523,34 @@ def _settled(step, previous_step, tol, speed):
 
 
 @njit(cache=True)
-def _interpolate(points, bary, start, values, tau):
-    """The polynomial through (0, start), (c_i, values_i) at tau in [0, 1] (barycentric)."""
-    num = 0.0
-    den = 0.0
-    n = points.size
-    for j in range(n):
-        diff = tau - points[j]
-        y = start if j == 0 else values[j - 1]
-        if diff == 0.0:
-            return y
-        w = bary[j] / diff
-        num += w * y
-        den += w
-    return num / den
+def _legendre_coefficients(to_legendre, start, values, coef):
+    """Legendre coefficients on [0, 1] of the polynomial through (0, start), (c_i, values_i)."""
+    m = coef.size
+    for q in range(m):
+        acc = to_legendre[q, 0] * start
+        for j in range(1, m):
+            acc += to_legendre[q, j] * values[j - 1]
+        coef[q] = acc
+
+
+#: Legendre's three-term recurrence P_q+1 = UP_q x P_q + BACK_q P_q-1 (degrees up to 63).
+_LEGENDRE_UP = np.array([(2.0 * q + 1.0) / (q + 1.0) for q in range(65)])
+_LEGENDRE_BACK = np.array([-q / (q + 1.0) for q in range(65)])
+
+
+@njit(cache=True)
+def _legendre_value(coef, tau):
+    """The Legendre series ``coef`` on [0, 1] at tau in [0, 1] (Clenshaw's recurrence: no
+    division, where the barycentric form took one per node; the transfers of the orbit between
+    meshes were a fifth of an orbit's cost at large mass)."""
+    x = 2.0 * tau - 1.0
+    b1 = 0.0
+    b2 = 0.0
+    for q in range(coef.size - 1, 0, -1):
+        b0 = coef[q] + _LEGENDRE_UP[q] * x * b1 + _LEGENDRE_BACK[q + 1] * b2
+        b2 = b1
+        b1 = b0
+    return coef[0] + x * b1 - 0.5 * b2
 
 
 @njit(cache=True)
@@ -605,22 +617,7 @@ def _initial_mesh(period, join, tau, n_initial, tb):
 
 
 @njit(cache=True)
-def _value_at(t, tb, kinds, qs, n, v, points, bary, hint):
-    """The orbit's velocity at time t in [0, T] from its piece polynomials; the piece index
-    search starts at ``hint`` (returns (value, piece))."""
-    s = v.shape[1]
-    k = min(max(hint, 0), n - 1)
-    while k < n - 1 and t > tb[k + 1]:
-        k += 1
-    while k > 0 and t < tb[k]:
-        k -= 1
-    start = v[k - 1, s - 1] if k > 0 else v[n - 1, s - 1]
-    tau = _phi_inverse(kinds[k], qs[k], (t - tb[k]) / (tb[k + 1] - tb[k]))
-    return _interpolate(points, bary, start, v[k], tau), k
-
-
-@njit(cache=True)
-def _find_crossing(k, start, v, vref, rd, tb, kinds, qs, c, points, bary, l1, l2, period,
+def _find_crossing(k, start, v, vref, rd, tb, kinds, qs, c, to_legendre, l1, l2, period,
                    amplitude, ratio):
     """Time in piece k where a body velocity changes sign (and which body: 1 or 2), or -1;
     the velocities are vref + v."""
@@ -630,6 +627,7 @@ def _find_crossing(k, start, v, vref, rd, tb, kinds, qs, c, points, bary, l1, l2
     prev1 = vref + start + l1 * rd_start
     prev2 = vref + start - l2 * rd_start
     tau_prev = 0.0
+    coef = np.empty(s + 1)
     for i in range(s):
         u1 = vref + v[k, i] + l1 * rd[k, i]
         u2 = vref + v[k, i] - l2 * rd[k, i]
@@ -641,9 +639,10 @@ def _find_crossing(k, start, v, vref, rd, tb, kinds, qs, c, points, bary, l1, l2
         if body > 0:
             lo, hi = tau_prev, c[i]
             ulo = prev1 if body == 1 else prev2
+            _legendre_coefficients(to_legendre, start, v[k], coef)
             for _b in range(80):
                 mid = 0.5 * (lo + hi)
-                vm = vref + _interpolate(points, bary, start, v[k], mid)
+                vm = vref + _legendre_value(coef, mid)
                 x = _phi(kinds[k], qs[k], mid)[0]
                 rdm = gait_shape((tb[k] + x * h) / period, period, amplitude, ratio)[1]
                 um = vm + l1 * rdm if body == 1 else vm - l2 * rdm
@@ -703,14 +702,15 @@ def _kink_shift(k, tb, v, vref, force, rd, bodies, qs, n, l1, l2, mu1, mu2, tota
 
 
 @njit(cache=True)
-def _transfer(tb, kinds, qs, n, v, new_tb, new_kinds, new_qs, m, new_v, c, points, bary):
+def _transfer(tb, kinds, qs, n, v, new_tb, new_kinds, new_qs, m, new_v, c, to_legendre):
     """The orbit's piece polynomials on mesh (tb, n) evaluated at the points of (new_tb, m)."""
     s = c.size
-    hint = 0
+    coef = np.empty(s + 1)
+    have = -1
+    old = 0
     same = 0
     for k in range(m):
-        # a piece both meshes share keeps its values: most do from one pass to the next, and
-        # interpolation (eleven divisions a point) costs as much as a Newton iteration
+        # a piece both meshes share keeps its values: most do from one pass to the next
         while same < n - 1 and tb[same] < new_tb[k]:
             same += 1
         if (tb[same] == new_tb[k] and tb[same + 1] == new_tb[k + 1]
@@ -719,15 +719,23 @@ def _transfer(tb, kinds, qs, n, v, new_tb, new_kinds, new_qs, m, new_v, c, point
             continue
         h = new_tb[k + 1] - new_tb[k]
         for i in range(s):
-            x = _phi(new_kinds[k], new_qs[k], c[i])[0]
-            new_v[k, i], hint = _value_at(new_tb[k] + x * h, tb, kinds, qs, n, v, points, bary,
-                                          hint)
+            t = new_tb[k] + _phi(new_kinds[k], new_qs[k], c[i])[0] * h
+            while old < n - 1 and t > tb[old + 1]:
+                old += 1
+            while old > 0 and t < tb[old]:
+                old -= 1
+            if old != have:
+                start = v[old - 1, s - 1] if old > 0 else v[n - 1, s - 1]
+                _legendre_coefficients(to_legendre, start, v[old], coef)
+                have = old
+            tau = _phi_inverse(kinds[old], qs[old], (t - tb[old]) / (tb[old + 1] - tb[old]))
+            new_v[k, i] = _legendre_value(coef, tau)
 
 
 @njit(cache=True)
 def solve_orbit(kind, dp, mu1, mu2, m1, m2, period, amplitude, ratio, tau, stiff, v_guess,
-                has_guess, rtol, xfloor, q_kink, kink_power, kinked, c, a, points, bary,
-                to_legendre, gx, gw, to_gauss,
+                has_guess, rtol, xfloor, q_kink, kink_power, kinked, c, a, to_legendre,
+                gx, gw, to_gauss,
                 n_initial, max_newton, max_passes, work, mesh, ints, diag):
     """Periodic orbit of one swimmer by collocation; see the module docstring.
 
@@ -832,6 +840,47 @@ def solve_orbit(kind, dp, mu1, mu2, m1, m2, period, amplitude, ratio, tau, stiff
             for k in range(n):
                 for i in range(s):
                     vmax = max(vmax, abs(v[k, i] + step[k, i]))
+            if q_kink > 0.0 and biggest <= 1e-4 * amplitude / period:
+                # Move the crossings with the orbit while Newton converges, rather than a
+                # pass (and a Newton solve) per move. The move follows from the step's values
+                # and the drag its linear model predicts there (off by O(step^2)), so that the
+                # drag is evaluated once, on the moved mesh, not also on the old one (a fifth
+                # of the evaluations of power 0.5 at large mass); a step this short needs no
+                # line search. (q_kink > 0: not ``kinked``, the step is the values'.)
+                net = vref * period
+                for k in range(n):
+                    for i in range(s):
+                        trial[k, i] = v[k, i] + step[k, i]
+                        linear = force[k, i] + slope[k, i] * step[k, i]
+                        tforce[k, i] = linear if math.isfinite(linear) else force[k, i]
+                        net += b[i] * weight[k, i] * trial[k, i]
+                closure = 1.0 - beta if 0.0 < beta < 1.0 else 1.0
+                moved = False
+                new_tb[:n + 1] = tb[:n + 1]
+                for k in range(n - 1):
+                    if kinds[k] == TO_KINK:
+                        shift = _kink_shift(k, tb, trial, vref, tforce, rd, bodies, qs, n, l1,
+                                            l2, mu1, mu2, total, period, amplitude, ratio,
+                                            closure, kink_power,
+                                            1e-3 * rtol * (abs(net) + xfloor))
+                        if shift != 0.0:
+                            new_tb[k + 1] = tb[k + 1] + shift
+                            moved = True
+                            checked[k] = math.inf
+                            checked[k + 1] = math.inf
+                if moved:
+                    _transfer(tb, kinds, qs, n, trial, new_tb, kinds, qs, n, new_v, c,
+                              to_legendre)
+                    tb[:n + 1] = new_tb[:n + 1]
+                    v[:n] = new_v[:n]
+                    _layout(tb, kinds, qs, n, c, period, amplitude, ratio, weight, rd)
+                    _evaluate(kind, dp, mu1, mu2, l1, l2, vref, v, rd, n, force, slope, mag,
+                              smear)
+                    evaluations += n * s
+                    worst = _residual(vref, v, force, mag, weight, n, a, total, res)
+                    previous_step = biggest
+                    uphill = 0
+                    continue
             if _settled(biggest, previous_step, step_tol + 8.0 * _EPS * vmax,
                         amplitude / period):
                 if kinked:
@@ -900,38 +949,6 @@ def solve_orbit(kind, dp, mu1, mu2, m1, m2, period, amplitude, ratio, tau, stiff
                                                    step_tol + 8.0 * _EPS * vmax,
                                                    amplitude / period)))
             previous_step = lam * biggest
-            if q_kink > 0.0 and lam * biggest <= 1e-4 * amplitude / period:
-                # Move the crossings with the orbit while Newton converges, rather than a
-                # pass (and a Newton solve) per move.
-                net = vref * period
-                for k in range(n):
-                    for i in range(s):
-                        net += b[i] * weight[k, i] * v[k, i]
-                closure = 1.0 - beta if 0.0 < beta < 1.0 else 1.0
-                moved = False
-                new_tb[:n + 1] = tb[:n + 1]
-                for k in range(n - 1):
-                    if kinds[k] == TO_KINK:
-                        shift = _kink_shift(k, tb, v, vref, force, rd, bodies, qs, n, l1, l2,
-                                            mu1, mu2, total, period, amplitude, ratio,
-                                            closure, kink_power,
-                                            1e-3 * rtol * (abs(net) + xfloor))
-                        if shift != 0.0:
-                            new_tb[k + 1] = tb[k + 1] + shift
-                            moved = True
-                            checked[k] = math.inf
-                            checked[k + 1] = math.inf
-                if moved:
-                    _transfer(tb, kinds, qs, n, v, new_tb, kinds, qs, n, new_v, c, points,
-                              bary)
-                    tb[:n + 1] = new_tb[:n + 1]
-                    v[:n] = new_v[:n]
-                    _layout(tb, kinds, qs, n, c, period, amplitude, ratio, weight, rd)
-                    _evaluate(kind, dp, mu1, mu2, l1, l2, vref, v, rd, n, force, slope, mag,
-                              smear)
-                    evaluations += n * s
-                    worst = _residual(vref, v, force, mag, weight, n, a, total, res)
-                    continue
             if settled:
                 converged = True
                 break
@@ -1086,8 +1103,8 @@ def solve_orbit(kind, dp, mu1, mu2, m1, m2, period, amplitude, ratio, tau, stiff
             crossing = -1.0
             body = 0
             if q_kink > 0.0 and kinds[k] == PLAIN:
-                crossing, body = _find_crossing(k, start, v, vref, rd, tb, kinds, qs, c, points,
-                                                bary, l1, l2, period, amplitude, ratio)
+                crossing, body = _find_crossing(k, start, v, vref, rd, tb, kinds, qs, c,
+                                                to_legendre, l1, l2, period, amplitude, ratio)
             if (crossing > t0 + 64.0 * min_width and crossing < t1 - 64.0 * min_width):
                 m += 1
                 new_tb[m] = crossing
@@ -1106,8 +1123,8 @@ def solve_orbit(kind, dp, mu1, mu2, m1, m2, period, amplitude, ratio, tau, stiff
                 # small as its excess asks for (but 1/32 of the piece: the crossing moves as
                 # the orbit converges), where halves would take a pass per halving.
                 order = CROSSING_ORDER
-                crossing = _find_crossing(k, start, v, vref, rd, tb, kinds, qs, c, points,
-                                          bary, l1, l2, period, amplitude, ratio)[0]
+                crossing = _find_crossing(k, start, v, vref, rd, tb, kinds, qs, c,
+                                          to_legendre, l1, l2, period, amplitude, ratio)[0]
                 half = 0.5 * h * max(1.0 / (1.3 * excess), CROSSING_SPLIT)
                 if crossing - half > t0 + 0.05 * h and crossing + half < t1 - 0.05 * h:
                     for edge in (crossing - half, crossing + half, t1):
@@ -1140,7 +1157,7 @@ def solve_orbit(kind, dp, mu1, mu2, m1, m2, period, amplitude, ratio, tau, stiff
             status = STATUS_MESH
             break
         # ---- interpolate the orbit onto the new mesh
-        _transfer(tb, kinds, qs, n, v, new_tb, new_kinds, new_qs, m, new_v, c, points, bary)
+        _transfer(tb, kinds, qs, n, v, new_tb, new_kinds, new_qs, m, new_v, c, to_legendre)
         n = m
         tb[:n + 1] = new_tb[:n + 1]
         kinds[:n] = new_kinds[:n]
@@ -1186,7 +1203,7 @@ def workspace(s: int = STAGES):
 
 
 #: The collocation tableau of :data:`STAGES` points (compile-time constants of the kernels).
-_C, _A, _POINTS, _BARY, _TO_LEGENDRE, _GX, _GW, _TO_GAUSS = radau_tableau(STAGES)
+_C, _A, _TO_LEGENDRE, _GX, _GW, _TO_GAUSS = radau_tableau(STAGES)
 #: Columns of the ``setup`` array of :func:`solve_orbits`.
 SETUP_COLUMNS = ("mu1", "mu2", "m1", "m2", "period", "amplitude", "ratio", "guess", "q_kink",
                  "kink_power")
@@ -1231,15 +1248,14 @@ def solve_orbits(kind, dp, setup, has_guess, rtol, kink_reynolds, kink_reynolds_
         v0, net, slope, status, _, its, _ = solve_orbit(
             kind, dp[i], row[0], row[1], row[2], row[3], row[4], row[5], row[6], re * row[4],
             re < 1.0, row[7], guessed, rtol, XFLOOR * row[5], q_kink, row[9], kinked, _C, _A,
-            _POINTS, _BARY, _TO_LEGENDRE, _GX, _GW, _TO_GAUSS, n_initial, max_newton,
-            max_passes, work,
-            mesh, ints, diag)
+            _TO_LEGENDRE, _GX, _GW, _TO_GAUSS, n_initial, max_newton, max_passes, work, mesh,
+            ints, diag)
         if guessed and status != STATUS_OK:
             # a first guess is a hint: where Newton gets lost from it, start as without one
             v0, net, slope, status, _, more, _ = solve_orbit(
                 kind, dp[i], row[0], row[1], row[2], row[3], row[4], row[5], row[6],
                 re * row[4], re < 1.0, row[7], False, rtol, XFLOOR * row[5], q_kink, row[9],
-                kinked, _C, _A, _POINTS, _BARY, _TO_LEGENDRE, _GX, _GW, _TO_GAUSS, n_initial,
+                kinked, _C, _A, _TO_LEGENDRE, _GX, _GW, _TO_GAUSS, n_initial,
                 max_newton, max_passes, work, mesh, ints, diag)
             its += more
         if status != STATUS_OK and kind == POWER and dp[i, 0] < 1.0:
@@ -1250,9 +1266,8 @@ def solve_orbits(kind, dp, setup, has_guess, rtol, kink_reynolds, kink_reynolds_
             v0, net, slope, status, _, more, _ = solve_orbit(
                 kind, dp[i], row[0], row[1], row[2], row[3], row[4], row[5], row[6],
                 re * row[4], re < 1.0, row[7], False, rtol, XFLOOR * row[5], q_other, row[9],
-                other, _C, _A, _POINTS, _BARY,
-                _TO_LEGENDRE, _GX, _GW, _TO_GAUSS, n_initial, max_newton, max_passes, work,
-                mesh, ints, diag)
+                other, _C, _A, _TO_LEGENDRE, _GX, _GW, _TO_GAUSS, n_initial, max_newton,
+                max_passes, work, mesh, ints, diag)
             its += more
         out[i, 0], out[i, 1], out[i, 2] = v0, net, slope
         out[i, 3], out[i, 4] = status, its

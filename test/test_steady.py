@@ -214,6 +214,20 @@ def test_tightening_100x_at_large_re_where_the_kink_pieces_set_the_error(
     assert abs(float(default.net_displacement_per_cycle) - tight) <= contract(tight, 1.0)
 
 
+def test_tightening_100x_where_a_change_elsewhere_moved_a_checked_piece():
+    """A seeded random design (power 0.3, Re 1.2e3, 1 - P' = 1.4e-3) whose orbit was 1.7 times
+    the claim off its rtol 1e-11 result (which agreed with shooting at rtol 1e-13) while a
+    piece that had passed its quadrature check with a factor 2 to spare kept that result on
+    the next pass: the pieces refined elsewhere moved its values by up to 1 / (1 - P') times
+    their own error, far more than its margin."""
+    model = Inchworm(PowerLaw(0.3), m1=10.22, mass_ratio=0.04681, drag_ratio=3.603)
+    gait = ReciprocalGait(0.03811, 1.0, 0.4396)
+    default = periodic_orbit(model, gait)
+    assert 1e3 < float(default.reynolds) <= MAX_REYNOLDS
+    tight = float(periodic_orbit(model, gait, rtol=1e-11).net_displacement_per_cycle)
+    assert abs(float(default.net_displacement_per_cycle) - tight) <= contract(tight, 1.0)
+
+
 @pytest.mark.parametrize("fluid,beta,m1,period", [
     ("synovial", None, 2.0**-8, 5.395), ("synovial", None, 1.0, 0.2), ("power", 2.0, 2.0**-4, 1.0),
     ("power", 0.5, 1.0, 1.0), ("blood_tapered", None, 2.0**-12, 3.313),

@@ -763,12 +763,8 @@ def solve_orbit(kind, dp, mu1, mu2, m1, m2, period, amplitude, ratio, tau, stiff
     cap = MAX_PIECES
     tb, new_tb = mesh[0], mesh[1]
     qs, new_qs = mesh[2], mesh[3]
-    # each piece's quadrature check over its allowance, where it passed it on the last pass
-    # and is on this mesh unchanged (else inf)
-    checked, new_checked = mesh[4], mesh[5]
     kinds, new_kinds = ints[0], ints[1]
     bodies, new_bodies = ints[2], ints[3]
-    checked[:] = math.inf
     qs[:] = 1.0
     kinds[:] = PLAIN
     bodies[:] = 0
@@ -866,8 +862,6 @@ def solve_orbit(kind, dp, mu1, mu2, m1, m2, period, amplitude, ratio, tau, stiff
                         if shift != 0.0:
                             new_tb[k + 1] = tb[k + 1] + shift
                             moved = True
-                            checked[k] = math.inf
-                            checked[k + 1] = math.inf
                 if moved:
                     _transfer(tb, kinds, qs, n, trial, new_tb, kinds, qs, n, new_v, c,
                               to_legendre)
@@ -1003,7 +997,6 @@ def solve_orbit(kind, dp, mu1, mu2, m1, m2, period, amplitude, ratio, tau, stiff
                     new_tb[m] = t1 + shift
                     new_kinds[m - 1], new_qs[m - 1], new_bodies[m - 1] = (kinds[k], qs[k],
                                                                           bodies[k])
-                    new_checked[m - 1] = math.inf
                     diag[k, 1] = math.inf
                     keep_next = True
                     continue
@@ -1013,7 +1006,6 @@ def solve_orbit(kind, dp, mu1, mu2, m1, m2, period, amplitude, ratio, tau, stiff
                 m += 1
                 new_tb[m] = t1
                 new_kinds[m - 1], new_qs[m - 1], new_bodies[m - 1] = kinds[k], qs[k], bodies[k]
-                new_checked[m - 1] = math.inf
                 continue
             vals[0] = start
             biggest = abs(start)
@@ -1045,18 +1037,15 @@ def solve_orbit(kind, dp, mu1, mu2, m1, m2, period, amplitude, ratio, tau, stiff
                     # kink_substitution; it also saves a pass: synovial at 8 kg 0.20 to 0.17 ms)
                     allowed *= closure
             excess = top / allowed
-            qexcess = math.inf
-            if excess <= 1.0 and checked[k] <= 0.5:
-                # Passed with a factor 2 to spare on the last pass, and unchanged since: its
-                # values moved by no more than that mesh's error, and the quadrature error of
-                # that smooth change is far below the margin. (Most pieces of a later pass.)
-                qexcess = checked[k]
-                excess = max(excess, qexcess)
-            elif excess <= 1.0:
+            if excess <= 1.0:
                 # The drag along the piece's polynomial, by Gauss quadrature against the Radau
                 # sum: what collocation misses of the velocity change over the piece. A stiff
                 # piece damps it (by about 1 + h |F_v| / M). (Not needed where the piece is
-                # split anyway.)
+                # split anyway. Every pass, even for a piece that passed it on the last one and
+                # is unchanged: where the cycle map amplifies by 1 / (1 - P'), a change
+                # elsewhere moves its values by far more than its own error, and one such
+                # piece, passed with a factor 2 to spare, left power 0.3 at Re 1.2e3 1.7
+                # times the claim off; measured 2026-12-25, 3 to 5 % dearer.)
                 quad = 0.0
                 size = 0.0
                 for g in range(gx.size):
@@ -1097,7 +1086,6 @@ def solve_orbit(kind, dp, mu1, mu2, m1, m2, period, amplitude, ratio, tau, stiff
                 m += 1
                 new_tb[m] = t1
                 new_kinds[m - 1], new_qs[m - 1], new_bodies[m - 1] = kinds[k], qs[k], bodies[k]
-                new_checked[m - 1] = qexcess
                 continue
             changed = True
             crossing = -1.0
@@ -1109,11 +1097,9 @@ def solve_orbit(kind, dp, mu1, mu2, m1, m2, period, amplitude, ratio, tau, stiff
                 m += 1
                 new_tb[m] = crossing
                 new_kinds[m - 1], new_qs[m - 1], new_bodies[m - 1] = TO_KINK, q_kink, body
-                new_checked[m - 1] = math.inf
                 m += 1
                 new_tb[m] = t1
                 new_kinds[m - 1], new_qs[m - 1], new_bodies[m - 1] = FROM_KINK, q_kink, body
-                new_checked[m - 1] = math.inf
                 continue
             # split in two (a piece at a crossing keeps its kind on its crossing's side)
             order = s if kinds[k] == PLAIN else KINK_ORDER
@@ -1131,13 +1117,11 @@ def solve_orbit(kind, dp, mu1, mu2, m1, m2, period, amplitude, ratio, tau, stiff
                         m += 1
                         new_tb[m] = edge
                         new_kinds[m - 1], new_qs[m - 1], new_bodies[m - 1] = PLAIN, 1.0, 0
-                        new_checked[m - 1] = math.inf
                     continue
             parts = int(math.ceil(1.3 * excess ** (1.0 / order)))
             parts = max(2, min(parts, 4))
             for j in range(1, parts + 1):
                 m += 1
-                new_checked[m - 1] = math.inf
                 if kinds[k] == PLAIN:
                     new_tb[m] = t0 + h * j / parts
                     new_kinds[m - 1], new_qs[m - 1], new_bodies[m - 1] = PLAIN, 1.0, 0
@@ -1162,7 +1146,6 @@ def solve_orbit(kind, dp, mu1, mu2, m1, m2, period, amplitude, ratio, tau, stiff
         tb[:n + 1] = new_tb[:n + 1]
         kinds[:n] = new_kinds[:n]
         qs[:n] = new_qs[:n]
-        checked[:n] = new_checked[:n]
         bodies[:n] = new_bodies[:n]
         v[:n] = new_v[:n]
         _layout(tb, kinds, qs, n, c, period, amplitude, ratio, weight, rd)
@@ -1198,7 +1181,7 @@ def _within_anchors(vref, v, rd, n_pieces, l1, l2):
 def workspace(s: int = STAGES):
     """Scratch arrays of :func:`solve_orbit` (about 3 MB; reuse them: fresh pages cost more
     than a small orbit)."""
-    return (np.empty((18, MAX_PIECES, s)), np.empty((6, MAX_PIECES + 1)),
+    return (np.empty((18, MAX_PIECES, s)), np.empty((4, MAX_PIECES + 1)),
             np.empty((4, MAX_PIECES), dtype=np.int64), np.empty((MAX_PIECES + 1, 2)))
 
 

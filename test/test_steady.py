@@ -214,6 +214,27 @@ def test_tightening_100x_at_large_re_where_the_kink_pieces_set_the_error(
     assert abs(float(default.net_displacement_per_cycle) - tight) <= contract(tight, 1.0)
 
 
+@pytest.mark.parametrize("m1,period,mass_ratio,drag_ratio,contraction_ratio", [
+    (25.628300840886844, 10.347559448478865, 0.032054179067302874, 0.6860182525328888,
+     0.315573900487627),
+    (2.4298297703826397, 16.53012621163823, 10.052011808658895, 0.2915446083329191,
+     1.3669935625158132),
+])
+def test_tightening_100x_at_a_kinked_orbits_crossings(
+        m1, period, mass_ratio, drag_ratio, contraction_ratio):
+    """Seeded random designs, power 0.2 at Re 0.20 and 0.49 (solved ``kinked``: no breakpoints
+    at the body-velocity zeros), 59 and 54 times the claim off their rtol 1e-11 results (which
+    agreed with shooting at rtol 1e-13): a piece across a crossing passed its checks because
+    the drag slope next to the zero counted as the whole piece's stiffness (the first) or
+    because it was short (the second)."""
+    model = Inchworm(PowerLaw(0.2), m1=m1, mass_ratio=mass_ratio, drag_ratio=drag_ratio)
+    gait = ReciprocalGait(period, 1.0, contraction_ratio)
+    default = periodic_orbit(model, gait)
+    assert 0.1 < float(default.reynolds) < 0.5
+    tight = float(periodic_orbit(model, gait, rtol=1e-11).net_displacement_per_cycle)
+    assert abs(float(default.net_displacement_per_cycle) - tight) <= contract(tight, 1.0)
+
+
 def test_tightening_100x_where_a_change_elsewhere_moved_a_checked_piece():
     """A seeded random design (power 0.3, Re 1.2e3, 1 - P' = 1.4e-3) whose orbit was 1.7 times
     the claim off its rtol 1e-11 result (which agreed with shooting at rtol 1e-13) while a

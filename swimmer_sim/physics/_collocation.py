@@ -1020,7 +1020,14 @@ def solve_orbit(kind, dp, mu1, mu2, m1, m2, period, amplitude, ratio, tau, stiff
                 top = max(top, abs(coef))
             # (what rounding of the values alone leaves in those coefficients is no error)
             top = max(0.0, top - 16.0 * s * _EPS * biggest)
-            allowed = vtol * max(1.0, period / (64.0 * h))
+            # A short piece's interior error reaches the net times its length only; but not a
+            # piece across a body-velocity zero without a breakpoint in an orbit solved
+            # ``kinked``: its error is the kink's, and its end value's carries on for the
+            # relaxation time (power 0.2 at Re 0.49: one 5e-6 T long passed at 0.4 of
+            # T / 64h times the tolerance, and the net was 54 times the claim off)
+            allowed = vtol
+            if not (kinked and _crosses(k, start, v, vref, rd, l1, l2)):
+                allowed *= max(1.0, period / (64.0 * h))
             if kinds[k] != PLAIN:
                 # A piece at a kink keeps only about KINK_ORDER: its end value is off by about
                 # its interior error, which the cycle map amplifies by 1 / (1 - P'). (Without
@@ -1065,10 +1072,13 @@ def solve_orbit(kind, dp, mu1, mu2, m1, m2, period, amplitude, ratio, tau, stiff
                     radau += b[i] * (weight[k, i] / h) * force[k, i]
                     size += b[i] * (weight[k, i] / h) * mag[k, i]
                     if math.isfinite(slope[k, i]):
-                        # (an infinite slope, a value exactly at a body's zero velocity,
-                        # where nothing smears it, is one point's; its neighbours' show
-                        # how stiff the piece is)
-                        stiffness = max(stiffness, abs(slope[k, i]))
+                        # The piece's mean drag slope: near a body's zero velocity the slope
+                        # of a power law with beta < 1 grows without bound at the points
+                        # closest to it, where the piece as a whole relaxes far slower (its
+                        # largest slope left power 0.2 at Re 0.20 59 times the claim off).
+                        # (An infinite slope, a value exactly at a body's zero velocity
+                        # where nothing smears it, is one point's.)
+                        stiffness += b[i] * (weight[k, i] / h) * abs(slope[k, i])
                 # the two drag terms nearly cancel where the orbit is stiff: their rounding
                 # is no error either, nor that of the values, which the slope carries into it
                 qerr = (max(0.0, abs(quad - radau) - 16.0 * _EPS * size) * h / total

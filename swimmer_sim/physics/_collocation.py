@@ -1072,13 +1072,19 @@ def solve_orbit(kind, dp, mu1, mu2, m1, m2, period, amplitude, ratio, tau, stiff
                     radau += b[i] * (weight[k, i] / h) * force[k, i]
                     size += b[i] * (weight[k, i] / h) * mag[k, i]
                     if math.isfinite(slope[k, i]):
-                        # The piece's mean drag slope: near a body's zero velocity the slope
-                        # of a power law with beta < 1 grows without bound at the points
-                        # closest to it, where the piece as a whole relaxes far slower (its
-                        # largest slope left power 0.2 at Re 0.20 59 times the claim off).
-                        # (An infinite slope, a value exactly at a body's zero velocity
-                        # where nothing smears it, is one point's.)
-                        stiffness += b[i] * (weight[k, i] / h) * abs(slope[k, i])
+                        # In an orbit solved ``kinked``, the piece's mean drag slope: next to
+                        # a body's zero velocity without a breakpoint the slope of the
+                        # |u|^beta drag grows without bound, where the piece as a whole
+                        # relaxes far slower (its largest slope left power 0.2 at Re 0.20 59
+                        # times the claim off). (Elsewhere too power 0.3 at Re 1.96 went
+                        # from 1.2 times the claim to within it, but power 0.5 at 2^-5 and
+                        # 2^-3 kg, Re 1 to 3, took 1.6x the evaluations: measured
+                        # 2026-12-25.) (An infinite slope, a value exactly at a body's zero
+                        # velocity where nothing smears it, is one point's.)
+                        if kinked:
+                            stiffness += b[i] * (weight[k, i] / h) * abs(slope[k, i])
+                        else:
+                            stiffness = max(stiffness, abs(slope[k, i]))
                 # the two drag terms nearly cancel where the orbit is stiff: their rounding
                 # is no error either, nor that of the values, which the slope carries into it
                 qerr = (max(0.0, abs(quad - radau) - 16.0 * _EPS * size) * h / total

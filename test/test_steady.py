@@ -196,55 +196,34 @@ def test_tightening_100x_on_random_designs_at_large_re(beta):
                                                           - tight)[bad] / contract(tight, 1.0)[bad])
 
 
-@pytest.mark.parametrize("beta,m1,period,mass_ratio,drag_ratio,contraction_ratio", [
-    (0.25, 1012.0, 0.1376, 0.1095, 0.07529, 0.4967), (0.25, 368.6, 0.3518, 7.324, 0.07901, 0.1325),
-    (0.4, 394.3, 0.04992, 0.2363, 2.39, 1.421), (0.25, 620.2, 0.1941, 15.39, 3.363, 0.1018),
+@pytest.mark.parametrize("beta,m1,period,mass_ratio,drag_ratio,contraction_ratio,reynolds", [
+    # Re 4e4 to 9e4: pieces at the body-velocity zeros passed their checks at rtol 1e-9 with an
+    # end-value error the cycle map amplifies by 1 / (1 - P') ~ 1e4 (606, 15, 11 and 3.7
+    # times the claim off)
+    (0.25, 1012.0, 0.1376, 0.1095, 0.07529, 0.4967, (1e4, MAX_REYNOLDS)),
+    (0.25, 368.6, 0.3518, 7.324, 0.07901, 0.1325, (1e4, MAX_REYNOLDS)),
+    (0.4, 394.3, 0.04992, 0.2363, 2.39, 1.421, (1e4, MAX_REYNOLDS)),
+    (0.25, 620.2, 0.1941, 15.39, 3.363, 0.1018, (1e4, MAX_REYNOLDS)),
+    # solved ``kinked`` (no breakpoints at the body-velocity zeros), 59 and 54 times off: a
+    # piece across a crossing passed because the drag slope next to the zero counted as the
+    # whole piece's stiffness (Re 0.20) or because it was short (Re 0.49)
+    (0.2, 25.628300840886844, 10.347559448478865, 0.032054179067302874, 0.6860182525328888,
+     0.315573900487627, (0.1, 0.5)),
+    (0.2, 2.4298297703826397, 16.53012621163823, 10.052011808658895, 0.2915446083329191,
+     1.3669935625158132, (0.1, 0.5)),
+    # Re 1.2e3, 1 - P' = 1.4e-3, 1.7 times off: a piece that had passed its quadrature check
+    # with a factor 2 to spare kept that result on the next pass, while the pieces refined
+    # elsewhere moved its values by up to 1 / (1 - P') times their own error
+    (0.3, 10.22, 0.03811, 0.04681, 3.603, 0.4396, (1e3, MAX_REYNOLDS)),
 ])
-def test_tightening_100x_at_large_re_where_the_kink_pieces_set_the_error(
-        beta, m1, period, mass_ratio, drag_ratio, contraction_ratio):
-    """Random designs at Re 4e4 to 9e4 (within the claim's range) whose pieces at the
-    body-velocity zeros passed their checks at rtol 1e-9 with an end-value error the cycle map
-    amplifies by 1 / (1 - P') ~ 1e4: 606, 15, 11 and 3.7 times the claim off their rtol 1e-11
-    results, which agreed with shooting at rtol 1e-13."""
+def test_tightening_100x_on_random_designs_that_missed_the_claim(
+        beta, m1, period, mass_ratio, drag_ratio, contraction_ratio, reynolds):
+    """Seeded random designs whose net at rtol 1e-9 was off its rtol 1e-11 result (which
+    agreed with shooting at rtol 1e-13) by more than the claim, each for its reason above."""
     model = Inchworm(PowerLaw(beta), m1=m1, mass_ratio=mass_ratio, drag_ratio=drag_ratio)
     gait = ReciprocalGait(period, 1.0, contraction_ratio)
     default = periodic_orbit(model, gait)
-    assert 1e4 < float(default.reynolds) <= MAX_REYNOLDS
-    tight = float(periodic_orbit(model, gait, rtol=1e-11).net_displacement_per_cycle)
-    assert abs(float(default.net_displacement_per_cycle) - tight) <= contract(tight, 1.0)
-
-
-@pytest.mark.parametrize("m1,period,mass_ratio,drag_ratio,contraction_ratio", [
-    (25.628300840886844, 10.347559448478865, 0.032054179067302874, 0.6860182525328888,
-     0.315573900487627),
-    (2.4298297703826397, 16.53012621163823, 10.052011808658895, 0.2915446083329191,
-     1.3669935625158132),
-])
-def test_tightening_100x_at_a_kinked_orbits_crossings(
-        m1, period, mass_ratio, drag_ratio, contraction_ratio):
-    """Seeded random designs, power 0.2 at Re 0.20 and 0.49 (solved ``kinked``: no breakpoints
-    at the body-velocity zeros), 59 and 54 times the claim off their rtol 1e-11 results (which
-    agreed with shooting at rtol 1e-13): a piece across a crossing passed its checks because
-    the drag slope next to the zero counted as the whole piece's stiffness (the first) or
-    because it was short (the second)."""
-    model = Inchworm(PowerLaw(0.2), m1=m1, mass_ratio=mass_ratio, drag_ratio=drag_ratio)
-    gait = ReciprocalGait(period, 1.0, contraction_ratio)
-    default = periodic_orbit(model, gait)
-    assert 0.1 < float(default.reynolds) < 0.5
-    tight = float(periodic_orbit(model, gait, rtol=1e-11).net_displacement_per_cycle)
-    assert abs(float(default.net_displacement_per_cycle) - tight) <= contract(tight, 1.0)
-
-
-def test_tightening_100x_where_a_change_elsewhere_moved_a_checked_piece():
-    """A seeded random design (power 0.3, Re 1.2e3, 1 - P' = 1.4e-3) whose orbit was 1.7 times
-    the claim off its rtol 1e-11 result (which agreed with shooting at rtol 1e-13) while a
-    piece that had passed its quadrature check with a factor 2 to spare kept that result on
-    the next pass: the pieces refined elsewhere moved its values by up to 1 / (1 - P') times
-    their own error, far more than its margin."""
-    model = Inchworm(PowerLaw(0.3), m1=10.22, mass_ratio=0.04681, drag_ratio=3.603)
-    gait = ReciprocalGait(0.03811, 1.0, 0.4396)
-    default = periodic_orbit(model, gait)
-    assert 1e3 < float(default.reynolds) <= MAX_REYNOLDS
+    assert reynolds[0] < float(default.reynolds) <= reynolds[1]
     tight = float(periodic_orbit(model, gait, rtol=1e-11).net_displacement_per_cycle)
     assert abs(float(default.net_displacement_per_cycle) - tight) <= contract(tight, 1.0)
 
